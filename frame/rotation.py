@@ -31,6 +31,7 @@ __all__ = [
     "opk_from_rotation",
     "rotation_from_rotvec",
     "rotvec_from_rotation",
+    "rotation_from_quaternion",
     "skew",
 ]
 
@@ -204,4 +205,42 @@ def rotvec_from_rotation(m):
         n = col / np.linalg.norm(col, axis=-1, keepdims=True)
         sign = np.where(np.sum(n * axis, axis=-1) < 0.0, -1.0, 1.0)
         r = np.where(large[..., None], (sign * t)[..., None] * n, r)
+    return r
+
+
+def rotation_from_quaternion(q, scalar_first: bool = False):
+    """Rotation matrices R v = q v q* of quaternions (Hamilton convention), normalised first.
+
+    With q = (x, y, z, w) (scalar last; ``scalar_first=True`` reads (w, x, y, z)):
+
+        R = [[1 - 2(y^2 + z^2), 2(x y - z w),     2(x z + y w)],
+             [2(x y + z w),     1 - 2(x^2 + z^2), 2(y z - x w)],
+             [2(x z - y w),     2(y z + x w),     1 - 2(x^2 + y^2)]]
+
+    Parameters
+    ----------
+    q : array_like, shape (..., 4)
+    scalar_first : bool
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+    """
+    q = np.asarray(q, dtype=float)
+    if q.shape[-1:] != (4,):
+        raise InputError(f"rotation_from_quaternion: expected quaternions of shape (..., 4), found {q.shape}")
+    if scalar_first:
+        q = np.concatenate([q[..., 1:], q[..., :1]], axis=-1)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    r = np.empty(q.shape[:-1] + (3, 3))
+    r[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    r[..., 0, 1] = 2 * (x * y - z * w)
+    r[..., 0, 2] = 2 * (x * z + y * w)
+    r[..., 1, 0] = 2 * (x * y + z * w)
+    r[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    r[..., 1, 2] = 2 * (y * z - x * w)
+    r[..., 2, 0] = 2 * (x * z - y * w)
+    r[..., 2, 1] = 2 * (y * z + x * w)
+    r[..., 2, 2] = 1 - 2 * (x * x + y * y)
     return r

@@ -1,0 +1,169 @@
+"""Ground to image: the time at which a line sensor sees a ground point, and its column.
+
+For a ground point X (world frame) and a time t the camera, at C(t) with camera_from_world
+M(t), sees X along the apparent direction
+
+    w = (X' - C) / |X' - C| (+ V / c with aberration),    d = M w,
+
+where X' is X moved by the corrections (:mod:`.corrections`: refraction to the straight line
+of sight, light time to the point's place when the light left it) and V the sensor's inertial
+velocity.  In the detector basis of :class:`.tables.DetectorTable` d has the coordinates
+p = (p1, p2, p3); the point is imaged when its normalised coordinates (a, b) = (p1, p2) / p3 lie
+on the detector curve b = b_line(a), i.e. when
+
+    g(t) = p2 - b_line(p1 / p3) p3 = 0                      (finite even where p3 -> 0)
+
+and then col = col(a), row = datation.row(t).  The search, for every point at once, runs on the
+certified pose and detector tables:
+
+1. g at both ends of the searched span (the image's rows within the trajectory): no sign
+   change -> ``outside_time`` (``behind`` when p3 <= 0 at both ends);
+2. safeguarded Newton iterations from the regula falsi start, the bracket kept with the sign of
+   g and bisection where a step leaves it, until the step is below ``time_tolerance_s``;
+3. at the root: p3 <= 0 -> ``behind``; col outside -0.5 .. n_cols - 0.5 -> ``outside_detector``;
+   otherwise the result is *verified*: the residual |g / p3| in pixels plus the tables'
+   certified deviation from the exact model, (dC / |X - C| + dM) / pixel + detector error,
+   must stay below ``tolerance_px``, else ``not_converged``.
+
+dg/dt comes from the tables' derivatives with the corrections' own time derivatives left out
+(relative size 1e-5): the Newton steps converge all the same, only a little less than
+quadratically.  :func:`search` runs this as one compiled pass over the points when a C compiler
+is available and as the vectorised numpy form below otherwise; both evaluate the same formulas.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .corrections import SPEED_OF_LIGHT_M_S
+from .status import BEHIND, NOT_CONVERGED, OK, OUTSIDE_DETECTOR, OUTSIDE_TIME
+
+__all__ = ["PointCorrections", "SearchResult", "search_numpy"]
+
+
+@dataclass
+class PointCorrections:
+    """Per-point and per-image constants of the corrections for a batch of points.
+
+    up : (n, 3) ellipsoid normals at the points and ``column`` (n,) K_gd p(h) / g for refraction
+    (None without it); ``light_time``, ``aberration`` flags; ``omega`` the body's spin (3,).
+    """
+
+    up: np.ndarray | None
+    column: np.ndarray | None
+    light_time: bool
+    aberration: bool
+    omega: np.ndarray
+
+
+@dataclass
+class SearchResult:
+    """time_s, col (nan where not found), status (int8), residual_px (the verified bound)."""
+
+    time_s: np.ndarray
+    col: np.ndarray
+    status: np.ndarray
+    residual_px: np.ndarray
+
+
+def _moved_points(xyz, centre, corr: PointCorrections, idx):
+    """X' of the points (refraction to the straight ray, then light time)."""
+    x = xyz
+    if corr.column is not None:
+        up = corr.up[idx]
+        los = centre - x
+        los = los / np.linalg.norm(los, axis=1, keepdims=True)
+        cos_z = np.sum(los * up, axis=1)
+        horizontal = los - cos_z[:, None] * up
+        sin_z = np.linalg.norm(horizontal, axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            delta = np.where(sin_z > 0, corr.column[idx] / (cos_z * cos_z * cos_z), 0.0)
+        x = x - delta[:, None] * horizontal  # delta tan(z)/cos^2(z) toward the nadir: |horizontal| = sin z
+    if corr.light_time:
+        tau = np.linalg.norm(x - centre, axis=1) / SPEED_OF_LIGHT_M_S
+        x = x - np.cross(corr.omega, x) * tau[:, None]
+    return x
+
+
+def evaluate_g(pose_table, detector, xyz, corr: PointCorrections, t, idx, derivative: bool = True):
+    """g(t) (n,), dg/dt, p3, a and col at times t of the points ``idx`` (module docstring)."""
+    f, df = pose_table.evaluate(t)
+    centre, m = f[:, :3], f[:, 3:12].reshape(-1, 3, 3)
+    velocity = df[:, :3]
+    x = _moved_points(xyz[idx], centre, corr, idx)
+    v = x - centre
+    r = np.linalg.norm(v, axis=1)
+    w = v / r[:, None]
+    wa = w
+    if corr.aberration:
+        wa = w + (velocity + np.cross(corr.omega, centre)) / SPEED_OF_LIGHT_M_S
+    basis = detector.basis
+    p = np.einsum("ij,njk,nk->ni", basis, m, wa)
+    a = p[:, 0] / p[:, 2]
+    b_line, b_slope, col, _ = detector.curve(a)
+    g = p[:, 1] - b_line * p[:, 2]
+    if not derivative:
+        return g, None, p[:, 2], a, col, r
+    dm = df[:, 3:12].reshape(-1, 3, 3)
+    dw = -(velocity - np.sum(w * velocity, axis=1)[:, None] * w) / r[:, None]
+    dp = np.einsum("ij,njk,nk->ni", basis, dm, wa) + np.einsum("ij,njk,nk->ni", basis, m, dw)
+    dg = dp[:, 1] - b_slope * (dp[:, 0] - a * dp[:, 2]) - b_line * dp[:, 2]
+    return g, dg, p[:, 2], a, col, r
+
+
+def search_numpy(pose_table, detector, xyz, corr: PointCorrections, span, n_cols: int, time_tolerance_s: float,
+                 tolerance_px: float, max_iterations: int = 60) -> SearchResult:
+    """The search of the module docstring, vectorised over the points still iterating."""
+    n = len(xyz)
+    t_lo, t_hi = span
+    every = np.arange(n)
+    g_lo, _, p3_lo, *_ = evaluate_g(pose_table, detector, xyz, corr, np.full(n, t_lo), every, derivative=False)
+    g_hi, _, p3_hi, *_ = evaluate_g(pose_table, detector, xyz, corr, np.full(n, t_hi), every, derivative=False)
+    status = np.full(n, NOT_CONVERGED, dtype=np.int8)
+    behind = (p3_lo <= 0) & (p3_hi <= 0)
+    bracketed = (np.sign(g_lo) * np.sign(g_hi) <= 0) & np.isfinite(g_lo) & np.isfinite(g_hi)
+    status[behind] = BEHIND
+    status[~behind & ~bracketed] = OUTSIDE_TIME
+    time_s = np.full(n, np.nan)
+    active = np.flatnonzero(~behind & bracketed)
+    a_t, b_t = np.full(len(active), t_lo), np.full(len(active), t_hi)
+    a_g = g_lo[active]
+    b_g = g_hi[active]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cur = np.where(b_g != a_g, a_t - a_g * (b_t - a_t) / (b_g - a_g), 0.5 * (a_t + b_t))
+    cur = np.clip(np.nan_to_num(cur, nan=0.5 * (t_lo + t_hi)), t_lo, t_hi)
+    for _ in range(max_iterations):
+        if len(active) == 0:
+            break
+        g, dg, *_ = evaluate_g(pose_table, detector, xyz, corr, cur, active)
+        left = np.sign(g) == np.sign(a_g)
+        a_t, a_g = np.where(left, cur, a_t), np.where(left, g, a_g)
+        b_t = np.where(left, b_t, cur)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            newton = cur - g / np.where(dg != 0, dg, np.nan)
+        lo, hi = np.minimum(a_t, b_t), np.maximum(a_t, b_t)
+        bad = ~np.isfinite(newton) | (newton < lo) | (newton > hi)
+        new = np.where(g == 0, cur, np.where(bad, 0.5 * (a_t + b_t), newton))
+        done = ((np.abs(new - cur) <= time_tolerance_s) & ~bad) | (g == 0) | (hi - lo <= time_tolerance_s)
+        time_s[active[done]] = new[done]
+        keep = ~done
+        active, cur, a_t, a_g, b_t = active[keep], new[keep], a_t[keep], a_g[keep], b_t[keep]
+    found = np.flatnonzero(np.isfinite(time_s))
+    col = np.full(n, np.nan)
+    residual = np.full(n, np.nan)
+    if len(found):
+        g, _, p3, _, col_f, r = evaluate_g(pose_table, detector, xyz, corr, time_s[found], found, derivative=False)
+        pixel = detector.pixel_size_at(col_f)
+        residual_f = (np.abs(g / p3) + pose_table.position_error_m / r + pose_table.rotation_error_rad) / pixel \
+            + detector.error_px
+        st = np.full(len(found), OK, dtype=np.int8)
+        st[(col_f < -0.5) | (col_f > n_cols - 0.5)] = OUTSIDE_DETECTOR
+        st[~(residual_f <= tolerance_px)] = NOT_CONVERGED
+        st[~(p3 > 0)] = BEHIND
+        status[found] = st
+        col[found], residual[found] = col_f, residual_f
+    ok = status == OK
+    return SearchResult(np.where(ok, time_s, np.nan), np.where(ok, col, np.nan), status,
+                        np.where(ok, residual, np.nan))
