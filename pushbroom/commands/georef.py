@@ -1,22 +1,24 @@
-"""``pushbroom georef``: ground <-> image with the rigorous model of a satellite image.
+"""``pushbroom georef``: ground <-> image with the rigorous model of a satellite or planetary image.
 
-    pushbroom georef METADATA                       # summary: size, timing, corner coordinates
-    pushbroom georef METADATA --to-image GROUND.csv [--crs CRS] [--out FILE]
-    pushbroom georef METADATA --to-ground PIXELS.csv [--crs CRS] [--out FILE]
+    pushbroom georef MODEL                       # summary: size, timing, corners, the model's accuracy
+    pushbroom georef MODEL --to-image GROUND.csv [--crs CRS] [--out FILE]
+    pushbroom georef MODEL --to-ground PIXELS.csv [--crs CRS] [--out FILE]
 
-METADATA is a WorldView ``.XML`` (IMD, EPH, ATT, GEO) or a Pleiades/SPOT 6-7 ``DIM_*.XML``.
+MODEL is a WorldView ``.XML`` (IMD, EPH, ATT, GEO), a Pleiades/SPOT 6-7 ``DIM_*.XML`` or a CSM
+line-scan ISD (``.json``, any body).
 
-- ``--to-image``: CSV ``point,x,y,z`` of ground points in ``--crs`` (default ``EPSG:4979``:
-  x = longitude, y = latitude in degrees, z = ellipsoidal height in metres; a compound CRS
-  with a geoid gives orthometric heights) -> ``point,col,row,status``.
+- ``--to-image``: CSV ``point,x,y,z`` of ground points in ``--crs`` -> ``point,col,row,status``.
 - ``--to-ground``: CSV ``point,col,row,h_ellipsoidal`` (pixel coordinates with (0, 0) the centre
-  of the top-left pixel, heights above the ellipsoid in metres) -> ``point,x,y,z,status`` in
-  ``--crs``.
+  of the top-left pixel, heights above the body's ellipsoid in metres) -> ``point,x,y,z,status``.
 
-``status`` is ``ok``, ``outside`` (not seen during the searched time span), ``not_converged``
-or ``no_intersection``; the numbers of such rows are empty.  ``--no-aberration`` and
-``--no-refraction`` switch the two physical corrections off (to compare with products that
-ignore them).
+``--crs``: for the Earth any CRS pyproj accepts (default ``EPSG:4979``: lon, lat in degrees,
+ellipsoidal h; a compound CRS with a geoid gives orthometric heights); ``body-fixed`` for
+Cartesian X, Y, Z (m) fixed to the image's body (ECEF for the Earth; the default for other
+bodies); or a CRS of the image's body that pyproj knows (``IAU_2015:49900`` for Mars ...).
+``status`` is one of :data:`pushbroom.linesensor.STATUS_NAMES` (``ok``, ``outside_time``,
+``outside_detector``, ``behind``, ``missed``, ``not_converged``); the numbers of rows that are
+not ``ok`` are empty.  ``--no-aberration``, ``--no-light-time`` and ``--no-refraction`` switch the
+physical corrections of Earth images off (to compare with products that ignore them).
 """
 
 from __future__ import annotations
@@ -29,26 +31,27 @@ import numpy as np
 
 __all__ = ["register", "command_georef"]
 
-STATUS_NAMES = {0: "ok", 1: "outside", 2: "not_converged", 3: "no_intersection"}
-
 
 def register(commands, simulate_kinds) -> None:
     p = commands.add_parser(
-        "georef", help="ground <-> image with a satellite image's rigorous model",
-        description="Project ground points into a satellite image, or localise image points "
-                    "at given ellipsoidal heights, with the rigorous model of its metadata "
-                    "(WorldView XML or DIMAP v2).")
-    p.add_argument("metadata", help="WorldView .XML or DIMAP DIM_*.XML")
+        "georef", help="ground <-> image with a satellite or planetary image's rigorous model",
+        description="Project ground points into a satellite or planetary image, or localise image points at given "
+                    "ellipsoidal heights, with the rigorous model of its metadata (WorldView XML, DIMAP v2, or a CSM "
+                    "line-scan ISD of any body).")
+    p.add_argument("metadata", help="WorldView .XML, DIMAP DIM_*.XML or CSM ISD .json")
     group = p.add_mutually_exclusive_group()
     group.add_argument("--to-image", metavar="GROUND_CSV",
                        help="CSV point,x,y,z in --crs -> point,col,row,status")
     group.add_argument("--to-ground", metavar="PIXELS_CSV",
                        help="CSV point,col,row,h_ellipsoidal -> point,x,y,z,status in --crs")
-    p.add_argument("--crs", default="EPSG:4979",
-                   help="CRS of ground coordinates (default EPSG:4979: lon, lat, ellipsoidal h)")
+    p.add_argument("--crs", default=None,
+                   help="CRS of ground coordinates: for the Earth default EPSG:4979 (lon, lat, ellipsoidal h); "
+                        "'body-fixed' for Cartesian X, Y, Z fixed to the body (the default for other bodies); or a "
+                        "CRS of the image's body that pyproj knows (e.g. IAU_2015:49900)")
     p.add_argument("--out", help="output CSV (default: standard output)")
-    p.add_argument("--no-aberration", action="store_true", help="ignore velocity aberration")
-    p.add_argument("--no-refraction", action="store_true", help="ignore atmospheric refraction")
+    p.add_argument("--no-aberration", action="store_true", help="ignore velocity aberration (Earth images)")
+    p.add_argument("--no-light-time", action="store_true", help="ignore the light time (Earth images)")
+    p.add_argument("--no-refraction", action="store_true", help="ignore atmospheric refraction (Earth images)")
     p.set_defaults(func=command_georef)
 
 
@@ -58,37 +61,48 @@ def command_georef(args) -> int:
     return run_guarded(lambda: _georef(args))
 
 
-def _georef(args) -> int:
-    from pushbroom.geodesy.crs import ComputationFrame
-    from pushbroom.project.atomic import write_files_atomically
-    from pushbroom.project.csv_table import read_csv
-    from pushbroom.satellite import Corrections, read_satellite_metadata
+def _sensor(args):
+    from pushbroom.linesensor import Corrections
+    from pushbroom.satellite import read_satellite_metadata
+    from pushbroom.satellite.csm_isd import CsmIsd
 
     metadata = read_satellite_metadata(args.metadata)
-    sensor = metadata.sensor(Corrections(aberration=not args.no_aberration,
-                                         refraction=not args.no_refraction))
-    frame = ComputationFrame.ecef(args.crs)
+    if isinstance(metadata, CsmIsd):
+        return metadata, metadata.sensor()
+    return metadata, metadata.sensor(Corrections(aberration=not args.no_aberration,
+                                                 light_time=not args.no_light_time,
+                                                 refraction=not args.no_refraction))
+
+
+def _georef(args) -> int:
+    from pushbroom.geodesy.crs import BODY_FIXED, body_fixed_converter
+    from pushbroom.project.atomic import write_files_atomically
+    from pushbroom.project.csv_table import read_csv
+
+    metadata, sensor = _sensor(args)
+    body = sensor.body
+    crs = args.crs if args.crs is not None else ("EPSG:4979" if body.is_earth else BODY_FIXED)
+    to_body, from_body, geographic, label = body_fixed_converter(crs, body.ellipsoid, body.name, body.is_earth)
     if args.to_image:
         table = read_csv(args.to_image, required=("point", "x", "y", "z"))
         xyz = np.column_stack([table.numbers(c) for c in "xyz"]).reshape(len(table), 3)
-        col, row, status = sensor.project_ecef(frame.ecef_from_crs(xyz) if len(table) else xyz)
+        result = sensor.project(to_body(xyz) if len(table) else xyz)
         text = _csv(["point", "col", "row", "status"],
-                    [table.text("point"), col, row, status], ["s", "%.4f", "%.4f", "status"])
+                    [table.text("point"), result.col, result.row, result.status], ["s", "%.6f", "%.6f", "status"])
     elif args.to_ground:
         table = read_csv(args.to_ground, required=("point", "col", "row", "h_ellipsoidal"))
         col, row, h = (table.numbers(c) for c in ("col", "row", "h_ellipsoidal"))
-        xyz_ecef, status = sensor.localize_ecef(col, row, h)
-        ok = status == 0
+        result = sensor.localize(col, row, h)
+        ok = result.status == 0
         xyz = np.full((len(table), 3), np.nan)
         if np.any(ok):
-            xyz[ok] = frame.crs_from_ecef(xyz_ecef[ok])
-        geographic = frame.crs.is_geographic
+            xyz[ok] = from_body(result.xyz[ok])
         fmt = "%.10f" if geographic else "%.4f"
         text = _csv(["point", "x", "y", "z", "status"],
-                    [table.text("point"), xyz[:, 0], xyz[:, 1], xyz[:, 2], status],
+                    [table.text("point"), xyz[:, 0], xyz[:, 1], xyz[:, 2], result.status],
                     ["s", fmt, fmt, "%.4f", "status"])
     else:
-        text = _summary(metadata, sensor, frame)
+        text = _summary(metadata, sensor, from_body, label, geographic)
     if args.out:
         out = Path(args.out)
         write_files_atomically(out.parent if str(out.parent) else Path("."), {out.name: text})
@@ -98,6 +112,8 @@ def _georef(args) -> int:
 
 
 def _csv(header, columns, formats) -> str:
+    from pushbroom.linesensor import STATUS_NAMES
+
     buffer = io.StringIO()
     buffer.write(",".join(header) + "\n")
     for i in range(len(columns[0])):
@@ -107,28 +123,35 @@ def _csv(header, columns, formats) -> str:
             if fmt == "s":
                 cells.append(str(value))
             elif fmt == "status":
-                cells.append(STATUS_NAMES.get(int(value), str(int(value))))
+                cells.append(STATUS_NAMES[int(value)])
             else:
                 cells.append("" if not np.isfinite(value) else fmt % value)
         buffer.write(",".join(cells) + "\n")
     return buffer.getvalue()
 
 
-def _summary(metadata, sensor, frame) -> str:
-    corners = np.array([[0, 0], [sensor.n_cols - 1, 0], [sensor.n_cols - 1, sensor.n_rows - 1],
-                        [0, sensor.n_rows - 1]], dtype=float)
-    xyz, status = sensor.localize_ecef(corners[:, 0], corners[:, 1], np.zeros(4))
-    lines = [f"{type(metadata).__name__.removesuffix('Metadata')} image {metadata.path.name}: "
-             f"{sensor.n_cols} columns x {sensor.n_rows} rows",
-             f"  first line {metadata.epoch} UTC + {sensor.first_line_time_s:.6f} s, line period "
-             f"{sensor.line_period_s * 1e3:.6f} ms",
-             f"  corrections: aberration {sensor.corrections.aberration}, refraction "
-             f"{sensor.corrections.refraction}",
-             f"  corners at h_ellipsoidal = 0 m in {frame.crs.name}:"]
-    for (c, r), x, s in zip(corners, xyz, status):
-        if s == 0:
-            a, b, z = frame.crs_from_ecef(x[None, :])[0]
-            lines.append(f"    col {c:8.1f} row {r:8.1f}: {a:.8f}, {b:.8f}, {z + 0.0:.3f}")
+def _summary(metadata, sensor, from_body, label, geographic) -> str:
+    from pushbroom.linesensor import STATUS_NAMES
+
+    n_cols, n_rows = sensor.n_cols, sensor.n_rows
+    corners = np.array([[0, 0], [n_cols - 1, 0], [n_cols - 1, n_rows - 1], [0, n_rows - 1]], dtype=float)
+    result = sensor.localize(corners[:, 0], corners[:, 1], np.zeros(4))
+    t0, t1 = sensor.datation.time_span
+    c = sensor.corrections
+    kind = type(metadata).__name__.removesuffix("Metadata")
+    lines = [f"{kind} image {metadata.path.name} of {sensor.body.name}: {n_cols} columns x {n_rows} rows",
+             f"  rows recorded from t = {t0:.6f} s to {t1:.6f} s, line period "
+             f"{float(np.min(sensor.datation.periods_s)) * 1e3:.6f} ms",
+             f"  corrections: aberration {c.aberration}, light time {c.light_time}, refraction {c.refraction}",
+             f"  ground to image verified within {sensor.tolerance_px:g} px; tables certified to "
+             f"{sensor.pose_table.rotation_error_rad:.1e} rad, {sensor.pose_table.position_error_m:.1e} m (pose) and "
+             f"{sensor.detector_table.error_px:.1e} px (detector)",
+             f"  corners at h = 0 m above the ellipsoid, in {label}:"]
+    digits = "{:.8f}, {:.8f}, {:.3f}" if geographic else "{:.3f}, {:.3f}, {:.3f}"
+    for (col, row), xyz, status in zip(corners, result.xyz, result.status):
+        if status == 0:
+            a, b, z = from_body(xyz[None, :])[0]
+            lines.append(f"    col {col:8.1f} row {row:8.1f}: " + digits.format(a, b, z + 0.0))
         else:
-            lines.append(f"    col {c:8.1f} row {r:8.1f}: {STATUS_NAMES[int(s)]}")
+            lines.append(f"    col {col:8.1f} row {row:8.1f}: {STATUS_NAMES[int(status)]}")
     return "\n".join(lines) + "\n"

@@ -29,9 +29,8 @@ from frame.collinearity import image_ray, project_to_focal_plane
 from frame.errors import NotSolvableError
 from frame.rotation import rotation_matrix
 
-from ..linescan.projection import localize as line_localize
-from ..linescan.projection import project as line_project
-from ..linescan.sensor import time_to_row
+from ..linescan.image_model import line_image_model
+from ..linescan.sensor import image_datation
 from ..rpc.fit import fit_rpc
 
 __all__ = ["AprioriImage", "apriori_images", "height_range", "fit_image_rpc", "ImageRpc"]
@@ -60,16 +59,18 @@ def _line_image(block, k):
     strip = next(s for s in block.strips if s.id == str(images.strip_ids[k]))
     trajectory = strip.samples
     rows = int(images.rows[k])
+    datation = image_datation(sensor, timing)
     if rows <= 0:  # unknown: the rows the trajectory covers
-        rows = int(np.floor(float(time_to_row(sensor, timing, trajectory.time_span[1])))) + 1
-    first = max(0.0, float(np.ceil(time_to_row(sensor, timing, trajectory.time_span[0]))))
+        rows = int(np.floor(float(datation.row(trajectory.time_span[1])))) + 1
+    first = max(0.0, float(np.ceil(datation.row(trajectory.time_span[0]))))
+    model = line_image_model(sensor, line, timing, trajectory, rows)
 
     def project(xyz):
-        res = line_project(sensor, line, timing, trajectory, np.asarray(xyz, dtype=float).reshape(-1, 3), rows=rows)
+        res = model.project(np.asarray(xyz, dtype=float).reshape(-1, 3))
         return np.stack([res.col, res.row], axis=1)
 
     def localize(col, row, z):
-        return line_localize(sensor, line, timing, trajectory, col, row, z).xyz
+        return model.localize(col, row, z).xyz
 
     return AprioriImage(str(images.ids[k]), project, localize, (sensor.detectors, rows, first))
 

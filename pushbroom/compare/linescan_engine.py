@@ -19,7 +19,7 @@ from frame.block import GroundPointTable
 from frame.bundle import BundleOptions
 
 from ..linescan.bundle import adjust_linescan_block
-from ..linescan.projection import project
+from ..linescan.image_model import line_image_model
 
 __all__ = ["evaluate_linescan_rigorous"]
 
@@ -65,8 +65,8 @@ def evaluate_linescan_rigorous(block, obs, control, check, reference):
         strip_of = {s.id: i for i, s in enumerate(block.strips)}
         for k in np.unique(image):  # one vectorised projection per image (few)
             here = image == k
-            res = project(block.sensors[str(images.sensor_ids[k])], str(images.line_ids[k]), images.timing(k),
-                          bundle.model.trajectory(strip_of[str(images.strip_ids[k])]), given[here])
+            res = line_image_model(block.sensors[str(images.sensor_ids[k])], str(images.line_ids[k]), images.timing(k),
+                                   bundle.model.trajectory(strip_of[str(images.strip_ids[k])])).project(given[here])
             predicted[here] = np.stack([res.col, res.row], axis=1)
         measured = block.observations.col_row[line["kept"][is_check]]
         good = np.all(np.isfinite(predicted), axis=1)

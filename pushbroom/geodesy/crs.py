@@ -39,6 +39,8 @@ __all__ = [
     "geodetic_from_ecef",
     "enu_from_ecef_rotation",
     "ComputationFrame",
+    "BODY_FIXED",
+    "body_fixed_converter",
 ]
 
 
@@ -400,3 +402,53 @@ def as_triples(values, name):
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise InputError(f"{name}: expected an array of shape (n, 3), found shape {arr.shape}")
     return arr
+
+
+#: the ``--crs`` value that means Cartesian X, Y, Z (m) fixed to the image's own body
+BODY_FIXED = "body-fixed"
+
+
+def body_fixed_converter(crs, ellipsoid: Ellipsoid, body_name: str, is_earth: bool):
+    """Conversions between ground coordinates in ``crs`` and the body-fixed Cartesian frame of a body.
+
+    ``crs`` is :data:`BODY_FIXED` (the identity), any CRS pyproj accepts for the Earth (through
+    :meth:`ComputationFrame.ecef`, geoids included), or a CRS of another body that pyproj knows
+    (``"IAU_2015:49900"`` for Mars ...), whose ellipsoid must be the body's.
+
+    Returns
+    -------
+    to_body, from_body : callables (n, 3) -> (n, 3)
+    geographic : bool
+        Whether the CRS's first two coordinates are angles (degrees).
+    label : str
+    """
+    if isinstance(crs, str) and crs.strip().lower() == BODY_FIXED:
+        identity = lambda xyz: as_triples(xyz, "coords").copy()  # noqa: E731
+        return identity, identity, False, f"{body_name} body-fixed X, Y, Z (m)"
+    parsed = parse_crs(crs)
+    if parsed is None:
+        raise InputError(f'crs: expected "{BODY_FIXED}" or a CRS of {body_name}, found "local"')
+    if is_earth:
+        frame = ComputationFrame.ecef(parsed)
+        return frame.ecef_from_crs, frame.crs_from_ecef, parsed.is_geographic, parsed.name
+    axes = (float(parsed.ellipsoid.semi_major_metre), float(parsed.ellipsoid.semi_minor_metre))
+    if abs(axes[0] - ellipsoid.a_m) > 1.0 or abs(axes[1] - ellipsoid.b_m) > 1.0:
+        raise InputError(f"crs: {parsed.name!r} has the ellipsoid {axes[0]:.1f} x {axes[1]:.1f} m, but the image's "
+                         f"body {body_name!r} has {ellipsoid.a_m:.1f} x {ellipsoid.b_m:.1f} m; give a CRS of that "
+                         f'body or "{BODY_FIXED}"')
+    from pyproj.crs import GeocentricCRS
+
+    geocentric = GeocentricCRS(name=f"{body_name} body-fixed", datum=parsed.datum)
+    three_d = parsed.to_3d()
+    forward = pyproj.Transformer.from_crs(three_d, geocentric, always_xy=True)
+    backward = pyproj.Transformer.from_crs(geocentric, three_d, always_xy=True)
+
+    def to_body(coords):
+        c = as_triples(coords, "coords")
+        return np.column_stack(forward.transform(c[:, 0], c[:, 1], c[:, 2]))
+
+    def from_body(xyz):
+        x = as_triples(xyz, "xyz")
+        return np.column_stack(backward.transform(x[:, 0], x[:, 1], x[:, 2]))
+
+    return to_body, from_body, parsed.is_geographic, parsed.name

@@ -7,7 +7,9 @@
 - trajectory models, each a set of parameter blocks of the core: :mod:`.polynomial`,
   :mod:`.gnss_imu`, :mod:`.orientation_fixes`;
 - :mod:`.residuals`: the per-scan-line collinearity residual kind;
-- :mod:`.projection`: ``project`` (ground to image) and ``localize`` (image + height to ground).
+- :mod:`.image_model`: a line image as a :class:`pushbroom.linesensor.LineSensorModel`, whose
+  ``project`` (ground to image) and ``localize`` (image + height to ground) are those of every line
+  sensor.
 """
 
 from .calibration import LineCalibration
@@ -15,10 +17,9 @@ from .gnss_imu import GnssImuTrajectory
 from .interpolation import SampledTrajectory
 from .orientation_fixes import OrientationFixesTrajectory
 from .polynomial import PolynomialTrajectory
-from .projection import (STATUS_BEHIND, STATUS_NOT_CONVERGED, STATUS_OK, STATUS_OUTSIDE, localize, project)
+from .image_model import line_image_model
 from .sensor import CcdLine, LineSensor, LineTimeTable, ads_sensor
 from .trajectory import Strip
 
 __all__ = ["CcdLine", "LineCalibration", "LineSensor", "LineTimeTable", "ads_sensor", "SampledTrajectory", "Strip", "PolynomialTrajectory",
-           "GnssImuTrajectory", "OrientationFixesTrajectory", "project", "localize", "STATUS_OK",
-           "STATUS_OUTSIDE", "STATUS_BEHIND", "STATUS_NOT_CONVERGED"]
+           "GnssImuTrajectory", "OrientationFixesTrajectory", "line_image_model"]

@@ -56,7 +56,7 @@ class LineImageTable:
     ids, strip_ids, sensor_ids, line_ids : ndarray of str (n,)
     time0_s : ndarray (n,)   time of row 0
     rows : ndarray (n,)      number of rows, or -1 where unknown
-    time_tables : dict of image id -> LineTimeTable
+    time_tables : dict of image id -> LineDatation
         Images whose rows are not equally spaced in time (``line_times.csv``); their time0 is
         the table's time of row 0.
     """
@@ -70,7 +70,7 @@ class LineImageTable:
     time_tables: dict = field(default_factory=dict)
 
     def timing(self, k: int):
-        """time0 (s) of image k, or its LineTimeTable."""
+        """time0 (s) of image k, or its LineDatation (a table of row times)."""
         return self.time_tables.get(str(self.ids[k]), float(self.time0_s[k]))
 
     def __post_init__(self):

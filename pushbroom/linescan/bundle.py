@@ -56,7 +56,7 @@ from .gnss_imu import GnssImuTrajectory
 from .orientation_fixes import OrientationFixesTrajectory
 from .polynomial import PolynomialTrajectory
 from .residuals import linescan_calibrated_collinearity_kind, linescan_collinearity_kind
-from .sensor import line_period_at, row_to_time
+from .sensor import image_datation
 
 __all__ = ["make_trajectory_model", "LinescanBundle", "LinescanResult", "build_linescan_bundle",
            "adjust_linescan_block"]
@@ -133,9 +133,10 @@ def _line_observations(block):
         sensor = block.sensors[str(images.sensor_ids[k])]
         line = str(images.line_ids[k])
         xy[sel] = sensor.focal_plane(line, obs.col_row[sel, 0])
-        t[sel] = row_to_time(sensor, images.timing(k), obs.col_row[sel, 1])
+        datation = image_datation(sensor, images.timing(k))
+        t[sel] = datation.time(obs.col_row[sel, 1])
         pixel[sel] = sensor.pixel_size_mm
-        line_period[sel] = line_period_at(sensor, images.timing(k), obs.col_row[sel, 1])
+        line_period[sel] = datation.period(obs.col_row[sel, 1])
     sigma_px = np.where(np.isfinite(obs.sigma_px), obs.sigma_px, block.default_image_sigma_px)
     return obs_image, image_strip[obs_image], xy, t, pixel, line_period, sigma_px
 

@@ -2,7 +2,7 @@
 
 A pushbroom image is one CCD line of a focal plane recorded over time (docs/project-format.md):
 
-    t(row) = time0 + row * line_period_s                               (s)
+    t(row) = time0 + row * line_period_s      (s; or a table of row times: :func:`image_datation`)
     x(line) = x_mm of the CCD line                                     (mm, along track)
     y(col)  = (col - (detectors - 1) / 2) * pixel_size_mm + y_offset_mm (mm, across track)
 
@@ -20,15 +20,16 @@ zero calibration the formulas above hold exactly.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from frame.errors import InputError
 
+from ..linesensor.datation import LineDatation
 from .calibration import N_LINE, LineCalibration, calibrated_focal_plane, detector_from_y
 
-__all__ = ["CcdLine", "LineSensor", "LineTimeTable", "row_to_time", "time_to_row", "ads_sensor"]
+__all__ = ["CcdLine", "LineSensor", "LineTimeTable", "image_datation", "row_to_time", "ads_sensor"]
 
 
 @dataclass(frozen=True)
@@ -115,14 +116,6 @@ class LineSensor:
     def interior(self) -> np.ndarray:
         """Interior orientation (f, x0, y0) in mm, the layout of the core's ``interior`` block."""
         return np.array([self.focal_length_mm, *self.principal_point_mm], dtype=float)
-
-    def row_time(self, time0_s, row):
-        """t = time0 + row * line_period (s); broadcast."""
-        return np.asarray(time0_s, dtype=float) + np.asarray(row, dtype=float) * self.line_period_s
-
-    def time_row(self, time0_s, time_s):
-        """Inverse of :meth:`row_time`: row = (t - time0) / line_period."""
-        return (np.asarray(time_s, dtype=float) - np.asarray(time0_s, dtype=float)) / self.line_period_s
 
     @property
     def half_length_mm(self) -> float:
@@ -222,65 +215,30 @@ class LineSensor:
         return float(height_above_ground_m) * self.pixel_size_mm / self.focal_length_mm
 
 
-@dataclass
-class LineTimeTable:
-    """Recording times of the rows of one line image, where the line period is not constant.
+def LineTimeTable(rows, times_s) -> LineDatation:
+    """The datation of an image whose rows are not equally spaced in time (``line_times.csv``).
 
-    t(row) is linear between the tabulated rows (and extrapolated with the first and last
-    intervals); ``row(t)`` is its inverse.  ``rows`` and ``times_s`` must increase strictly.
+    t(row) is linear between the tabulated rows and extrapolated with the first and last
+    intervals: :meth:`pushbroom.linesensor.LineDatation.from_time_table`.
     """
+    return LineDatation.from_time_table(rows, times_s)
 
-    rows: np.ndarray
-    times_s: np.ndarray
 
-    def __post_init__(self):
-        self.rows = np.asarray(self.rows, dtype=float).ravel()
-        self.times_s = np.asarray(self.times_s, dtype=float).ravel()
-        if len(self.rows) < 2 or len(self.rows) != len(self.times_s):
-            raise InputError(f"LineTimeTable: expected at least 2 rows with one time each, found {len(self.rows)} "
-                             f"rows and {len(self.times_s)} times")
-        if np.any(np.diff(self.rows) <= 0) or np.any(np.diff(self.times_s) <= 0):
-            raise InputError("LineTimeTable: rows and times must increase strictly")
-
-    @staticmethod
-    def _interp(x, xp, fp):
-        x = np.asarray(x, dtype=float)
-        y = np.interp(x, xp, fp)
-        lo, hi = x < xp[0], x > xp[-1]
-        y = np.where(lo, fp[0] + (x - xp[0]) * (fp[1] - fp[0]) / (xp[1] - xp[0]), y)
-        return np.where(hi, fp[-1] + (x - xp[-1]) * (fp[-1] - fp[-2]) / (xp[-1] - xp[-2]), y)
-
-    def time(self, row):
-        return self._interp(row, self.rows, self.times_s)
-
-    def row(self, time_s):
-        return self._interp(time_s, self.times_s, self.rows)
-
-    def period(self, row):
-        """Local line period dt/drow (s) at ``row``."""
-        k = np.clip(np.searchsorted(self.rows, np.asarray(row, dtype=float), side="right") - 1, 0, len(self.rows) - 2)
-        return (self.times_s[k + 1] - self.times_s[k]) / (self.rows[k + 1] - self.rows[k])
+def image_datation(sensor: LineSensor, timing, rows: int | None = None) -> LineDatation:
+    """The datation of one line image: ``timing`` is its time0 (s; t = time0 + row * line_period) or a
+    :class:`~pushbroom.linesensor.LineDatation` (a time table); ``rows`` its height (None: unknown)."""
+    if isinstance(timing, LineDatation):
+        return timing if rows is None or timing.n_rows == rows else replace(timing, n_rows=rows)
+    try:
+        time0 = float(timing)
+    except (TypeError, ValueError):
+        raise InputError(f"line image timing: expected time0 in s or a LineDatation, found {timing!r}") from None
+    return LineDatation.constant_rate(time0, sensor.line_period_s, rows)
 
 
 def row_to_time(sensor: LineSensor, timing, row):
-    """t(row) of an image whose ``timing`` is its time0 (s, constant line period) or a LineTimeTable."""
-    if isinstance(timing, LineTimeTable):
-        return timing.time(row)
-    return sensor.row_time(timing, row)
-
-
-def time_to_row(sensor: LineSensor, timing, time_s):
-    """Inverse of :func:`row_to_time`."""
-    if isinstance(timing, LineTimeTable):
-        return timing.row(time_s)
-    return sensor.time_row(timing, time_s)
-
-
-def line_period_at(sensor: LineSensor, timing, row):
-    """dt/drow (s) at ``row``: the sensor's line period, or the table's local one."""
-    if isinstance(timing, LineTimeTable):
-        return timing.period(row)
-    return np.full(np.shape(row), sensor.line_period_s)
+    """t(row) of an image with ``timing`` (:func:`image_datation`)."""
+    return image_datation(sensor, timing).time(row)
 
 
 def ads_sensor(sensor_id: str = "ads", angles_deg=(27.0, 2.0, -14.0), names=("F27", "N02", "B14")) -> LineSensor:

@@ -34,13 +34,14 @@ is available and as the vectorised numpy form below otherwise; both evaluate the
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from .corrections import SPEED_OF_LIGHT_M_S
 from .status import BEHIND, NOT_CONVERGED, OK, OUTSIDE_DETECTOR, OUTSIDE_TIME
 
-__all__ = ["PointCorrections", "SearchResult", "search_numpy"]
+__all__ = ["PointCorrections", "SearchResult", "search", "search_numpy", "compiled_available"]
 
 
 @dataclass
@@ -69,7 +70,7 @@ class SearchResult:
 
 
 def _moved_points(xyz, centre, corr: PointCorrections, idx):
-    """X' of the points (refraction to the straight ray, then light time)."""
+    """X' of the points: X moved by refraction to the straight ray and by light time (both at X)."""
     x = xyz
     if corr.column is not None:
         up = corr.up[idx]
@@ -82,8 +83,9 @@ def _moved_points(xyz, centre, corr: PointCorrections, idx):
             delta = np.where(sin_z > 0, corr.column[idx] / (cos_z * cos_z * cos_z), 0.0)
         x = x - delta[:, None] * horizontal  # delta tan(z)/cos^2(z) toward the nadir: |horizontal| = sin z
     if corr.light_time:
-        tau = np.linalg.norm(x - centre, axis=1) / SPEED_OF_LIGHT_M_S
-        x = x - np.cross(corr.omega, x) * tau[:, None]
+        # at the true point, as the inverse in the model's localize (a fixed point of both shifts)
+        tau = np.linalg.norm(xyz - centre, axis=1) / SPEED_OF_LIGHT_M_S
+        x = x - np.cross(corr.omega, xyz) * tau[:, None]
     return x
 
 
@@ -167,3 +169,55 @@ def search_numpy(pose_table, detector, xyz, corr: PointCorrections, span, n_cols
     ok = status == OK
     return SearchResult(np.where(ok, time_s, np.nan), np.where(ok, col, np.nan), status,
                         np.where(ok, residual, np.nan))
+
+
+_SOURCE = Path(__file__).with_name("ground_to_image.c")
+_ARGTYPES = None
+
+
+def _kernel():
+    from ..linescan.compiled import DBL, I64, INT, PTR, load_kernel
+
+    global _ARGTYPES
+    if _ARGTYPES is None:
+        _ARGTYPES = [I64, PTR, PTR, PTR, INT, INT, PTR, I64, PTR, PTR, PTR, PTR, PTR, I64, PTR, PTR, PTR, PTR, PTR,
+                     PTR, DBL, DBL, DBL, DBL, DBL, DBL, DBL, DBL, INT, PTR, PTR, PTR, PTR]
+    return load_kernel(_SOURCE.read_text(), "linesensor_ground_to_image", "search", _ARGTYPES)
+
+
+def compiled_available() -> bool:
+    """True when the compiled search can be used (a compiler, and code generation not disabled)."""
+    return _kernel() is not None
+
+
+def search(pose_table, detector, xyz, corr: PointCorrections, span, n_cols: int, time_tolerance_s: float,
+           tolerance_px: float, max_iterations: int = 60, compiled: bool | None = None) -> SearchResult:
+    """The search of the module docstring: the compiled pass, or :func:`search_numpy`.
+
+    ``compiled``: None uses the compiled pass when it is available, True requires it, False forces numpy.
+    """
+    kernel = _kernel() if compiled is not False else None
+    if compiled and kernel is None:
+        raise RuntimeError("project: the compiled ground-to-image search is not available (no C compiler, or "
+                           "PUSHBROOM_NO_CODEGEN set)")
+    if kernel is None:
+        return search_numpy(pose_table, detector, xyz, corr, span, n_cols, time_tolerance_s, tolerance_px,
+                            max_iterations)
+    n = len(xyz)
+    xyz = np.ascontiguousarray(xyz, dtype=np.float64)
+    up = None if corr.up is None else np.ascontiguousarray(corr.up, dtype=np.float64)
+    column = None if corr.column is None else np.ascontiguousarray(corr.column, dtype=np.float64)
+    omega = np.ascontiguousarray(corr.omega, dtype=np.float64)
+    basis = np.ascontiguousarray(detector.basis, dtype=np.float64)
+    out_t, out_col, out_residual = np.empty(n), np.empty(n), np.empty(n)
+    status = np.empty(n, dtype=np.int8)
+    pointer = lambda a: None if a is None else a.ctypes.data  # noqa: E731
+    kernel(n, xyz.ctypes.data, pointer(up), pointer(column), int(corr.light_time), int(corr.aberration),
+           omega.ctypes.data, len(pose_table.times), pose_table.times.ctypes.data, pose_table.values.ctypes.data,
+           pose_table.slopes_start.ctypes.data, pose_table.slopes_end.ctypes.data, basis.ctypes.data,
+           len(detector.a), detector.a.ctypes.data, detector.b.ctypes.data, detector.b_slope.ctypes.data,
+           detector.col.ctypes.data, detector.col_slope.ctypes.data, detector.pixel_size.ctypes.data,
+           float(span[0]), float(span[1]), float(n_cols), float(time_tolerance_s), float(tolerance_px),
+           float(pose_table.position_error_m), float(pose_table.rotation_error_rad), float(detector.error_px),
+           int(max_iterations), out_t.ctypes.data, out_col.ctypes.data, status.ctypes.data, out_residual.ctypes.data)
+    return SearchResult(out_t, out_col, status, out_residual)

@@ -33,7 +33,7 @@ from .body import LOCAL, Body
 from .corrections import (SPEED_OF_LIGHT_M_S, Corrections, refraction_column_m, refraction_displacement_m,
                           true_from_apparent, zenith_and_toward)
 from .datation import LineDatation
-from .ground_to_image import PointCorrections, search_numpy
+from .ground_to_image import PointCorrections, search
 from .status import BEHIND, MISSED, OK, OUTSIDE_DETECTOR, OUTSIDE_TIME
 from .surfaces import EllipsoidHeight, Plane
 from .tables import DetectorTable, PoseTable
@@ -200,8 +200,12 @@ class LineSensorModel:
             origin[good], direction[good] = centre, u / np.linalg.norm(u, axis=1, keepdims=True)
         return origin, direction, status
 
-    def _shift(self, ground, centre):
-        """Displacement from the straight ray's point to the point seen: light time and refraction."""
+    def ground_shift(self, ground, centre):
+        """Displacement (n, 3) from the straight ray's point to the point seen: light time and refraction.
+
+        ``ground`` (n, 3) the points, ``centre`` (n, 3) the perspective centres they are seen from;
+        zero without those corrections.
+        """
         shift = np.zeros_like(ground)
         if self.corrections.light_time:
             tau = np.linalg.norm(ground - centre, axis=1) / SPEED_OF_LIGHT_M_S
@@ -221,25 +225,29 @@ class LineSensorModel:
             :class:`.surfaces.Plane` Z = h in a local frame, a height above the body's ellipsoid
             otherwise.
         """
-        if not hasattr(surface, "intersect"):
-            surface = Plane(surface) if self.body.ellipsoid is None else EllipsoidHeight(self.body.ellipsoid, surface)
         origin, direction, status = self.line_of_sight_world(col, row)
+        if not hasattr(surface, "intersect"):
+            heights = np.asarray(surface, dtype=float)
+            if heights.ndim:
+                heights = np.broadcast_to(heights.ravel() if heights.size == len(status) else heights, status.shape)
+            surface = Plane(heights) if self.body.ellipsoid is None else EllipsoidHeight(self.body.ellipsoid, heights)
         xyz = np.full(origin.shape, np.nan)
         good = np.flatnonzero(status == OK)
         if len(good):
+            surface = surface.take(good)
             hit, hit_status = surface.intersect(origin[good], direction[good])
             if self.corrections.light_time or self.corrections.refraction:
                 if hasattr(surface, "dem"):
                     # terrain: re-intersect with the ray moved by the shift at the last hit
                     for _ in range(3):
                         ok = hit_status == OK
-                        moved = np.where(ok[:, None], self._shift(np.where(ok[:, None], hit, origin[good]), origin[good]), 0.0)
+                        moved = np.where(ok[:, None], self.ground_shift(np.where(ok[:, None], hit, origin[good]), origin[good]), 0.0)
                         hit, hit_status = surface.intersect(origin[good] + moved, direction[good])
                 else:
                     # the shift is horizontal and varies by millimetres per metre: a fixed point
                     straight = hit
                     for _ in range(3):
-                        hit = straight + self._shift(hit, origin[good])
+                        hit = straight + self.ground_shift(hit, origin[good])
             status[good] = hit_status
             xyz[good[hit_status == OK]] = hit[hit_status == OK]
         return LocalizationResult(xyz, status)
@@ -273,9 +281,10 @@ class LineSensorModel:
             points = xyz[idx]
             period = float(np.min(self.datation.periods_s))
             scale = max(abs(self.search_span[0]), abs(self.search_span[1]), 1.0)
-            tolerance_t = max(1e-10 * period, 8 * np.finfo(float).eps * scale)
-            found = search_numpy(self.pose_table, self.detector_table, points, self._point_corrections(points),
-                                 self.search_span, self.n_cols, tolerance_t, self.tolerance_px)
+            # a Newton step of 1e-7 rows leaves an error far below it (the next step would be ~1e-12)
+            tolerance_t = max(1e-7 * period, 8 * np.finfo(float).eps * scale)
+            found = search(self.pose_table, self.detector_table, points, self._point_corrections(points),
+                           self.search_span, self.n_cols, tolerance_t, self.tolerance_px, compiled=compiled)
             status[idx], col[idx], time_s[idx], residual[idx] = found.status, found.col, found.time_s, found.residual_px
             ok = idx[found.status == OK]
             row[ok] = self.datation.row(time_s[ok])

@@ -1,7 +1,8 @@
 """Surfaces the rays of ``localize`` meet: a plane of a local block, a height above an ellipsoid, a DEM.
 
 Every surface has ``intersect(origin (n, 3), direction (n, 3) unit) -> (xyz (n, 3), status (n,))``
-in the world frame of the sensor, with the vocabulary of :mod:`.status`: ``MISSED`` where the ray
+in the world frame of the sensor and ``take(index)``, the surface of a subset of the rays (heights
+given per ray are taken with them), with the vocabulary of :mod:`.status`: ``MISSED`` where the ray
 does not meet the surface (parallel to a plane, above the horizon, off the DEM), ``BEHIND``
 where it meets it only backwards (s <= 0).
 
@@ -37,6 +38,10 @@ class Plane:
     def __init__(self, z_m):
         self.z_m = z_m
 
+    def take(self, index):
+        z = np.asarray(self.z_m, dtype=float)
+        return self if z.ndim == 0 else Plane(z[index])
+
     def intersect(self, origin, direction):
         n = len(origin)
         z = _heights(self.z_m, n, "Plane")
@@ -56,6 +61,10 @@ class EllipsoidHeight:
         self.ellipsoid = ellipsoid
         self.h_m = h_m
         self.newton_steps = int(newton_steps)
+
+    def take(self, index):
+        h = np.asarray(self.h_m, dtype=float)
+        return self if h.ndim == 0 else EllipsoidHeight(self.ellipsoid, h[index], self.newton_steps)
 
     def intersect(self, origin, direction):
         n = len(origin)
@@ -95,6 +104,9 @@ class DemSurface:
         self.dem = dem
         self.world_crs = world_crs
         self.tolerance_m = float(tolerance_m)
+
+    def take(self, index):
+        return self
 
     def intersect(self, origin, direction):
         from ..dem.intersect import intersect_rays

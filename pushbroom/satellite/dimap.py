@@ -19,6 +19,11 @@ Read from ``Geometric_Data/Refined_Model`` (element names as in the DIMAP v2 doc
 
 - ``Raster_Data/Raster_Dimensions/NROWS, NCOLS`` for the image size.
 
+The line-sensor model (:class:`pushbroom.linesensor.LineSensorModel`) looks along the body
+frame's look vectors (:class:`~pushbroom.linesensor.LookAngles`) with the ephemeris (Lagrange of
+degree 7) and the attitude (degree 3) of :class:`~pushbroom.linesensor.OrbitTrajectory`, and
+applies velocity aberration and atmospheric refraction.
+
 ``Instrument_Biases`` (YAW, PITCH, ROLL) other than zero are refused: their rotation convention
 is not given by the structure alone, and a guessed convention would misplace the image by
 kilometres without any warning.
@@ -31,65 +36,18 @@ from pathlib import Path
 
 import numpy as np
 
-from frame.errors import ProjectFormatError
+from frame.errors import InputError, ProjectFormatError
 
-from .attitude import AttitudeTable
-from .ephemeris import Ephemeris
+from ..linesensor.body import EARTH
+from ..linesensor.corrections import Corrections
+from ..linesensor.datation import LineDatation
+from ..linesensor.lines_of_sight import LookAngles
+from ..linesensor.model import LineSensorModel
+from ..linesensor.trajectories import OrbitTrajectory
+from .worldview import DEFAULT_CORRECTIONS, parse_utc, seconds_between
 from .xml_file import parse_xml
-from .model import Corrections, SatelliteLineSensor
-from .worldview import parse_utc, seconds_between
 
-__all__ = ["LookAnglePolynomials", "DimapMetadata", "read_dimap"]
-
-
-@dataclass(frozen=True)
-class LookAnglePolynomials:
-    """Detector look vectors from look-angle polynomials (see the module docstring).
-
-    Attributes
-    ----------
-    xlos, ylos : tuple of float
-        Coefficients of psi_x and psi_y (radians) in increasing powers of c.
-    first_col : float
-        DIMAP's FIRST_COL (1-based): c = col + 1 - first_col.
-    """
-
-    xlos: tuple
-    ylos: tuple
-    first_col: float = 1.0
-
-    def _c(self, col):
-        return np.asarray(col, dtype=float) + 1.0 - self.first_col
-
-    def tan_psi(self, col):
-        """tan(psi_x), tan(psi_y) and d tan(psi_x) / d col at columns ``col``."""
-        c = self._c(col)
-        px = np.polynomial.polynomial.polyval(c, self.xlos)
-        py = np.polynomial.polynomial.polyval(c, self.ylos)
-        dpx = np.polynomial.polynomial.polyval(c, np.polynomial.polynomial.polyder(self.xlos))
-        return np.tan(px), np.tan(py), dpx / np.cos(px) ** 2
-
-    def look_camera(self, col):
-        """Body-frame look vectors (n, 3): (tan psi_y, -tan psi_x, 1)."""
-        tx, ty, _ = self.tan_psi(col)
-        return np.column_stack([ty, -tx, np.ones_like(tx)])
-
-    def image_coordinates(self, u_camera):
-        """Column and across-line offset (in pixels) of body-frame directions (n, 3).
-
-        The column solves -tan psi_x(col) = u_y / u_z by Newton's method from the linear
-        approximation; the offset is (u_x / u_z - tan psi_y(col)) divided by the angular size of
-        a pixel, |d tan psi_x / d col|.
-        """
-        a = u_camera[:, 0] / u_camera[:, 2]
-        b = u_camera[:, 1] / u_camera[:, 2]
-        tx0, _, slope0 = self.tan_psi(np.array([self.first_col - 1.0]))
-        col = (self.first_col - 1.0) + (-b - tx0[0]) / slope0[0]
-        for _ in range(8):
-            tx, _, slope = self.tan_psi(col)
-            col = col - (tx + b) / slope
-        _, ty, slope = self.tan_psi(col)
-        return col, (a - ty) / np.abs(slope)
+__all__ = ["DimapMetadata", "read_dimap"]
 
 
 @dataclass
@@ -101,17 +59,14 @@ class DimapMetadata:
     epoch: np.datetime64
     first_line_time_s: float
     line_period_s: float
-    ephemeris: Ephemeris
-    attitude: AttitudeTable
-    look: LookAnglePolynomials
+    trajectory: OrbitTrajectory
+    look: LookAngles
     path: Path
 
-    def sensor(self, corrections: Corrections = Corrections(), **options) -> SatelliteLineSensor:
+    def sensor(self, corrections: Corrections = DEFAULT_CORRECTIONS) -> LineSensorModel:
         """The rigorous line-sensor model."""
-        return SatelliteLineSensor(
-            self.ephemeris, self.attitude, self.look, first_line_time_s=self.first_line_time_s,
-            line_period_s=self.line_period_s, n_rows=self.n_rows, n_cols=self.n_cols,
-            corrections=corrections, **options)
+        datation = LineDatation.constant_rate(self.first_line_time_s, self.line_period_s, self.n_rows)
+        return LineSensorModel(datation, self.look, self.trajectory, body=EARTH, corrections=corrections)
 
 
 def _find(element, path, file_path, where):
@@ -196,8 +151,7 @@ def read_dimap(path) -> DimapMetadata:
     w = f"{where}/Ephemeris/Point_List/Point"
     eph_t = [seconds_between(parse_utc(_find(p, "TIME", path, w).text, path=path, tag="TIME"),
                              epoch) for p in points]
-    ephemeris = Ephemeris(eph_t, [_vector(p, "LOCATION_XYZ", path, w) for p in points],
-                          [_vector(p, "VELOCITY_XYZ", path, w) for p in points])
+    positions = [_vector(p, "LOCATION_XYZ", path, w) for p in points]
 
     quats = _find(model, "Attitudes/Quaternion_List", path, where).findall("Quaternion")
     if len(quats) < 2:
@@ -208,7 +162,11 @@ def read_dimap(path) -> DimapMetadata:
                              epoch) for q in quats]
     # DIMAP: Q0 is the scalar part; the tables here keep the scalar last.
     att_q = [[_number(q, f"Q{i}", path, w) for i in (1, 2, 3, 0)] for q in quats]
-    attitude = AttitudeTable(att_t, att_q)
+    try:
+        trajectory = OrbitTrajectory(eph_t, positions, att_t, att_q, position_degree=min(7, len(eph_t) - 1),
+                                     attitude_degree=min(3, len(att_t) - 1))
+    except InputError as exc:
+        raise ProjectFormatError(str(exc), path=path, column="Refined_Model/Ephemeris") from None
 
     calibration = _find(model, "Geometric_Calibration/Instrument_Calibration", path, where)
     looks = calibration.find("Polynomial_Look_Angles")
@@ -237,6 +195,5 @@ def read_dimap(path) -> DimapMetadata:
                 "convention is not defined by the file)", path=path,
                 column="Instrument/Instrument_Biases")
     return DimapMetadata(n_rows=n_rows, n_cols=n_cols, epoch=epoch,
-                         first_line_time_s=first_line_time, line_period_s=period_s,
-                         ephemeris=ephemeris, attitude=attitude,
-                         look=LookAnglePolynomials(xlos, ylos, first_col), path=path)
+                         first_line_time_s=first_line_time, line_period_s=period_s, trajectory=trajectory,
+                         look=LookAngles(n_cols, xlos, ylos, first_col), path=path)

@@ -45,7 +45,7 @@ from frame.rotation import opk_from_rotation, rotation_matrix
 from ..linescan.block import LinescanBlock, LineImageTable, TrajectorySettings
 from ..linescan.calibration import LineCalibration
 from ..linescan.interpolation import SampledTrajectory
-from ..linescan.projection import project
+from ..linescan.image_model import line_image_model
 from ..linescan.sensor import ads_sensor
 from ..linescan.trajectory import Strip
 
@@ -214,7 +214,7 @@ def simulate_ads_block(spec: AdsBlockSpec | None = None) -> SimulatedAdsBlock:
     obs_point, obs_image, col_row = [], [], []
     for s, strip in enumerate(strips):
         for image_id, (line_id, time0, rows) in strip.images.items():
-            res = project(true_sensor, line_id, time0, truths[s], xyz, rows=rows)
+            res = line_image_model(true_sensor, line_id, time0, truths[s], rows).project(xyz)
             ok = np.flatnonzero(res.ok)
             obs_point.append(ok)
             obs_image.extend([image_id] * len(ok))

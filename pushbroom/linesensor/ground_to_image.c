@@ -1,0 +1,237 @@
+/* Compiled form of pushbroom/linesensor/ground_to_image.py (search_numpy): the ground-to-image
+   search of a line sensor on its certified pose and detector tables, one point at a time.
+   The formulas and their order follow the numpy form; see that module's docstring. */
+#include <math.h>
+#include <string.h>
+
+typedef long long i64;
+
+#define SPEED_OF_LIGHT 299792458.0
+#define OK 0
+#define OUTSIDE_TIME 1
+#define OUTSIDE_DETECTOR 2
+#define BEHIND 3
+#define NOT_CONVERGED 5
+
+typedef struct {
+  /* pose table */
+  i64 n_nodes; const double *times, *values, *start, *end;
+  /* detector table */
+  const double *basis; i64 n_det; const double *a, *b, *bs, *col, *cs, *pix;
+  /* corrections */
+  int light_time, aberration; const double *omega;
+} Tables;
+
+static i64 find_interval(const double* nodes, i64 n_nodes, double x, i64 hint) {
+  /* the k with nodes[k] <= x < nodes[k+1], clipped to 0 .. n_nodes - 2 (numpy searchsorted right - 1):
+     the hint, else a guess proportional to x (the nodes are nearly equally spaced) and a few steps
+     from it, else a binary search */
+  if (!(x == x)) return 0;
+  const i64 last = n_nodes - 2;
+  if (x < nodes[1]) return 0;
+  if (x >= nodes[last]) return last;
+  i64 k = hint;
+  if (k < 0 || k > last || !(x >= nodes[k] && x < nodes[k + 1])) {
+    double guess = (x - nodes[0]) / (nodes[last + 1] - nodes[0]) * (double) (last + 1);
+    k = guess > 0 ? (i64) guess : 0;
+    if (k > last) k = last;
+    for (int step = 0; step < 8; ++step) {
+      if (x < nodes[k]) --k;
+      else if (x >= nodes[k + 1]) ++k;
+      else return k;
+    }
+  } else {
+    return k;
+  }
+  i64 lo = 0, hi = n_nodes;
+  while (lo < hi) { i64 mid = lo + (hi - lo) / 2; if (nodes[mid] <= x) lo = mid + 1; else hi = mid; }
+  k = lo - 1;
+  if (k < 0) k = 0;
+  if (k > n_nodes - 2) k = n_nodes - 2;
+  return k;
+}
+
+static void hermite(double u, double* h, double* d) {
+  double u2 = u * u, u3 = u2 * u;
+  h[0] = 2 * u3 - 3 * u2 + 1; h[1] = u3 - 2 * u2 + u; h[2] = -2 * u3 + 3 * u2; h[3] = u3 - u2;
+  d[0] = 6 * u2 - 6 * u; d[1] = 3 * u2 - 4 * u + 1; d[2] = -6 * u2 + 6 * u; d[3] = 3 * u2 - 2 * u;
+}
+
+/* b_line(a), db/da, col(a): Hermite inside, linear beyond the end nodes */
+static void curve(const Tables* T, double a, i64* hint, double* b_line, double* b_slope, double* col) {
+  const i64 n = T->n_det;
+  if (a < T->a[0]) {
+    *b_line = T->b[0] + T->bs[0] * (a - T->a[0]); *b_slope = T->bs[0]; *col = T->col[0] + T->cs[0] * (a - T->a[0]);
+    return;
+  }
+  if (a > T->a[n - 1]) {
+    *b_line = T->b[n - 1] + T->bs[n - 1] * (a - T->a[n - 1]); *b_slope = T->bs[n - 1];
+    *col = T->col[n - 1] + T->cs[n - 1] * (a - T->a[n - 1]);
+    return;
+  }
+  i64 k = find_interval(T->a, n, a, *hint);
+  *hint = k;
+  double h = T->a[k + 1] - T->a[k];
+  double u = (a - T->a[k]) / h;
+  if (u < 0) u = 0;
+  if (u > 1) u = 1;
+  double w[4], dw[4];
+  hermite(u, w, dw);
+  *b_line = w[0] * T->b[k] + w[1] * h * T->bs[k] + w[2] * T->b[k + 1] + w[3] * h * T->bs[k + 1];
+  *b_slope = (dw[0] * T->b[k] + dw[2] * T->b[k + 1]) / h + dw[1] * T->bs[k] + dw[3] * T->bs[k + 1];
+  *col = w[0] * T->col[k] + w[1] * h * T->cs[k] + w[2] * T->col[k + 1] + w[3] * h * T->cs[k + 1];
+}
+
+static double pixel_size(const Tables* T, double col) {
+  /* numpy interp over the column nodes */
+  const i64 n = T->n_det;
+  if (col <= T->col[0]) return T->pix[0];
+  if (col >= T->col[n - 1]) return T->pix[n - 1];
+  i64 k = find_interval(T->col, n, col, 0);
+  double u = (col - T->col[k]) / (T->col[k + 1] - T->col[k]);
+  return T->pix[k] + u * (T->pix[k + 1] - T->pix[k]);
+}
+
+static void cross(const double* a, const double* b, double* out) {
+  out[0] = a[1] * b[2] - a[2] * b[1];
+  out[1] = a[2] * b[0] - a[0] * b[2];
+  out[2] = a[0] * b[1] - a[1] * b[0];
+}
+
+/* the tabulated pose f (C, camera_from_world row-major) and its time derivative df at t */
+static void pose_at(const Tables* T, double t, i64* k_pose, double* f, double* df) {
+  i64 k = find_interval(T->times, T->n_nodes, t, *k_pose);
+  *k_pose = k;
+  double h = T->times[k + 1] - T->times[k];
+  double u = (t - T->times[k]) / h;
+  double w[4], dw[4];
+  hermite(u, w, dw);
+  const double *f0 = T->values + 12 * k, *f1 = T->values + 12 * (k + 1), *s0 = T->start + 12 * k,
+               *s1 = T->end + 12 * k;
+  for (int c = 0; c < 12; ++c) {
+    f[c] = w[0] * f0[c] + w[1] * h * s0[c] + w[2] * f1[c] + w[3] * h * s1[c];
+    df[c] = (dw[0] * f0[c] + dw[2] * f1[c]) / h + dw[1] * s0[c] + dw[3] * s1[c];
+  }
+}
+
+/* g, dg/dt, p3, a, col and the range |X' - C| of one point at the pose f, df (ground_to_image.evaluate_g) */
+static void evaluate_pose(const Tables* T, const double* X, const double* up, double column, const double* f,
+                          const double* df, i64* k_det, int derivative, double* g, double* dg, double* p3,
+                          double* a_out, double* col, double* range) {
+  const double* C = f;
+  const double* M = f + 3;
+  const double* V = df;
+  double x[3] = {X[0], X[1], X[2]};
+  if (up) {
+    double los[3] = {C[0] - x[0], C[1] - x[1], C[2] - x[2]};
+    double n = sqrt(los[0] * los[0] + los[1] * los[1] + los[2] * los[2]);
+    los[0] /= n; los[1] /= n; los[2] /= n;
+    double cz = los[0] * up[0] + los[1] * up[1] + los[2] * up[2];
+    double hor[3] = {los[0] - cz * up[0], los[1] - cz * up[1], los[2] - cz * up[2]};
+    double sz = sqrt(hor[0] * hor[0] + hor[1] * hor[1] + hor[2] * hor[2]);
+    double delta = sz > 0 ? column / (cz * cz * cz) : 0.0;
+    x[0] -= delta * hor[0]; x[1] -= delta * hor[1]; x[2] -= delta * hor[2];
+  }
+  if (T->light_time) {
+    double v0[3] = {X[0] - C[0], X[1] - C[1], X[2] - C[2]};
+    double tau = sqrt(v0[0] * v0[0] + v0[1] * v0[1] + v0[2] * v0[2]) / SPEED_OF_LIGHT;
+    double ox[3];
+    cross(T->omega, X, ox);
+    x[0] -= ox[0] * tau; x[1] -= ox[1] * tau; x[2] -= ox[2] * tau;
+  }
+  double v[3] = {x[0] - C[0], x[1] - C[1], x[2] - C[2]};
+  double r = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+  double wv[3] = {v[0] / r, v[1] / r, v[2] / r};
+  double wa[3] = {wv[0], wv[1], wv[2]};
+  if (T->aberration) {
+    double oc[3];
+    cross(T->omega, C, oc);
+    for (int i = 0; i < 3; ++i) wa[i] = wv[i] + (V[i] + oc[i]) / SPEED_OF_LIGHT;
+  }
+  double d[3], p[3];
+  for (int i = 0; i < 3; ++i) d[i] = M[3 * i] * wa[0] + M[3 * i + 1] * wa[1] + M[3 * i + 2] * wa[2];
+  for (int i = 0; i < 3; ++i) p[i] = T->basis[3 * i] * d[0] + T->basis[3 * i + 1] * d[1] + T->basis[3 * i + 2] * d[2];
+  double a = p[0] / p[2];
+  double b_line, b_slope, c;
+  curve(T, a, k_det, &b_line, &b_slope, &c);
+  *g = p[1] - b_line * p[2];
+  *p3 = p[2]; *a_out = a; *col = c; *range = r;
+  if (!derivative) return;
+  const double* dM = df + 3;
+  double wV = wv[0] * V[0] + wv[1] * V[1] + wv[2] * V[2];
+  double dwv[3] = {-(V[0] - wV * wv[0]) / r, -(V[1] - wV * wv[1]) / r, -(V[2] - wV * wv[2]) / r};
+  double dd[3], dp[3];
+  for (int i = 0; i < 3; ++i)
+    dd[i] = dM[3 * i] * wa[0] + dM[3 * i + 1] * wa[1] + dM[3 * i + 2] * wa[2]
+          + (M[3 * i] * dwv[0] + M[3 * i + 1] * dwv[1] + M[3 * i + 2] * dwv[2]);
+  for (int i = 0; i < 3; ++i)
+    dp[i] = T->basis[3 * i] * dd[0] + T->basis[3 * i + 1] * dd[1] + T->basis[3 * i + 2] * dd[2];
+  *dg = dp[1] - b_slope * (dp[0] - a * dp[2]) - b_line * dp[2];
+}
+
+static void evaluate(const Tables* T, const double* X, const double* up, double column, double t, i64* k_pose,
+                     i64* k_det, int derivative, double* g, double* dg, double* p3, double* a_out, double* col,
+                     double* range) {
+  double f[12], df[12];
+  pose_at(T, t, k_pose, f, df);
+  evaluate_pose(T, X, up, column, f, df, k_det, derivative, g, dg, p3, a_out, col, range);
+}
+
+static double sign_of(double x) { if (x != x) return x; return (x > 0) - (x < 0); }
+
+void search(i64 n, const double* xyz, const double* up, const double* column, int light_time, int aberration,
+            const double* omega, i64 n_nodes, const double* times, const double* values, const double* start,
+            const double* end, const double* basis, i64 n_det, const double* a, const double* b,
+            const double* bs, const double* col, const double* cs, const double* pix, double t_lo, double t_hi,
+            double n_cols, double tol_t, double tol_px, double pos_err, double rot_err, double det_err,
+            int max_iterations, double* out_t, double* out_col, signed char* out_status, double* out_residual) {
+  Tables T = {n_nodes, times, values, start, end, basis, n_det, a, b, bs, col, cs, pix, light_time, aberration, omega};
+  /* the span's ends are the same two poses for every point */
+  double f_lo[12], df_lo[12], f_hi[12], df_hi[12];
+  i64 k_end = 0;
+  pose_at(&T, t_lo, &k_end, f_lo, df_lo);
+  pose_at(&T, t_hi, &k_end, f_hi, df_hi);
+  for (i64 i = 0; i < n; ++i) {
+    const double* X = xyz + 3 * i;
+    const double* U = up ? up + 3 * i : 0;
+    const double colmn = column ? column[i] : 0.0;
+    i64 kp = -1, kd = -1;
+    double g_lo, g_hi, p3_lo, p3_hi, dummy, a_, c_, r_;
+    out_t[i] = NAN; out_col[i] = NAN; out_residual[i] = NAN;
+    if (!(X[0] == X[0] && X[1] == X[1] && X[2] == X[2])) { out_status[i] = OUTSIDE_TIME; continue; }
+    evaluate_pose(&T, X, U, colmn, f_lo, df_lo, &kd, 0, &g_lo, &dummy, &p3_lo, &a_, &c_, &r_);
+    evaluate_pose(&T, X, U, colmn, f_hi, df_hi, &kd, 0, &g_hi, &dummy, &p3_hi, &a_, &c_, &r_);
+    if (p3_lo <= 0 && p3_hi <= 0) { out_status[i] = BEHIND; continue; }
+    if (!(sign_of(g_lo) * sign_of(g_hi) <= 0) || !isfinite(g_lo) || !isfinite(g_hi)) {
+      out_status[i] = OUTSIDE_TIME;
+      continue;
+    }
+    double a_t = t_lo, b_t = t_hi, a_g = g_lo, b_g = g_hi;
+    double cur = b_g != a_g ? a_t - a_g * (b_t - a_t) / (b_g - a_g) : 0.5 * (a_t + b_t);
+    if (!(cur == cur)) cur = 0.5 * (t_lo + t_hi);
+    if (cur < t_lo) cur = t_lo;
+    if (cur > t_hi) cur = t_hi;
+    double found = NAN;
+    for (int it = 0; it < max_iterations; ++it) {
+      double g, dg, p3;
+      evaluate(&T, X, U, colmn, cur, &kp, &kd, 1, &g, &dg, &p3, &a_, &c_, &r_);
+      if (sign_of(g) == sign_of(a_g)) { a_t = cur; a_g = g; } else { b_t = cur; }
+      double newton = cur - g / (dg != 0 ? dg : NAN);
+      double lo = a_t < b_t ? a_t : b_t, hi = a_t < b_t ? b_t : a_t;
+      int bad = !isfinite(newton) || newton < lo || newton > hi;
+      double next = g == 0 ? cur : (bad ? 0.5 * (a_t + b_t) : newton);
+      if ((fabs(next - cur) <= tol_t && !bad) || g == 0 || hi - lo <= tol_t) { found = next; break; }
+      cur = next;
+    }
+    if (!(found == found)) { out_status[i] = NOT_CONVERGED; continue; }
+    double g, p3, column_px, range;
+    evaluate(&T, X, U, colmn, found, &kp, &kd, 0, &g, &dummy, &p3, &a_, &column_px, &range);
+    double residual = (fabs(g / p3) + pos_err / range + rot_err) / pixel_size(&T, column_px) + det_err;
+    signed char st = OK;
+    if (column_px < -0.5 || column_px > n_cols - 0.5) st = OUTSIDE_DETECTOR;
+    if (!(residual <= tol_px)) st = NOT_CONVERGED;
+    if (!(p3 > 0)) st = BEHIND;
+    out_status[i] = st;
+    if (st == OK) { out_t[i] = found; out_col[i] = column_px; out_residual[i] = residual; }
+  }
+}
