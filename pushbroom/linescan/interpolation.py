@@ -1,4 +1,4 @@
-"""Interpolation of GNSS/IMU samples at arbitrary times.
+"""Interpolation of GNSS/IMU samples at arbitrary times (the Lagrange windows of :mod:`pushbroom.linesensor.interpolation`).
 
 Positions: Lagrange polynomials of ``order`` through the ``order + 1`` samples around t,
 
@@ -24,60 +24,10 @@ import numpy as np
 from frame.errors import InputError
 from frame.rotation import rotation_from_rotvec, rotvec_from_rotation
 
+from ..linesensor.interpolation import lagrange_window, window_denominators
 from .interpolation_kernel import interpolate_pose
 
-__all__ = ["lagrange_window", "window_denominators", "lagrange_weights_uniform", "SampledTrajectory"]
-
-
-def lagrange_window(sample_times: np.ndarray, t: np.ndarray, order: int, inverse_denominators=None):
-    """Start index (n,) of the ``order + 1`` samples around each t and their weights (n, order + 1).
-
-    The window holds the sample interval of t as centrally as the ends allow; times outside the
-    samples extrapolate with the first or last window.  ``inverse_denominators`` (per window
-    start, 1 / prod_{k != j} (t_j - t_k)), if given, saves their computation.
-    """
-    sample_times = np.asarray(sample_times, dtype=float)
-    t = np.asarray(t, dtype=float)
-    n = len(sample_times)
-    interval = np.clip(np.searchsorted(sample_times, t, side="right") - 1, 0, n - 2)
-    start = np.clip(interval - (order - 1) // 2, 0, n - order - 1)
-    if inverse_denominators is None:
-        inverse_denominators = window_denominators(sample_times, order)
-    diff = [t - np.take(sample_times, start + k) for k in range(order + 1)]  # t - t_k
-    # Numerators prod_{k != j} (t - t_k) from prefix and suffix products (exact at the nodes).
-    prefix = [np.ones_like(t)]
-    for k in range(order):
-        prefix.append(prefix[-1] * diff[k])
-    suffix = [np.ones_like(t)]
-    for k in range(order, 0, -1):
-        suffix.append(suffix[-1] * diff[k])
-    suffix = suffix[::-1]
-    inverse = inverse_denominators[start]
-    weights = np.stack([prefix[j] * suffix[j] * inverse[..., j] for j in range(order + 1)], axis=-1)
-    return start, weights
-
-
-def window_denominators(sample_times: np.ndarray, order: int) -> np.ndarray:
-    """1 / prod_{k != j} (t_{s+j} - t_{s+k}) for every window start s: shape (n - order, order + 1)."""
-    n = len(sample_times)
-    nodes = sample_times[np.arange(n - order)[:, None] + np.arange(order + 1)]
-    out = np.ones(nodes.shape)
-    for j in range(order + 1):
-        for k in range(order + 1):
-            if k != j:
-                out[:, j] *= nodes[:, j] - nodes[:, k]
-    return 1.0 / out
-
-
-def lagrange_weights_uniform(u: np.ndarray, order: int) -> np.ndarray:
-    """Lagrange weights (n, order + 1) at local coordinates u of equally spaced nodes 0, 1, ..., order."""
-    u = np.asarray(u, dtype=float)
-    weights = np.ones(u.shape + (order + 1,))
-    for j in range(order + 1):
-        for k in range(order + 1):
-            if k != j:
-                weights[..., j] *= (u - k) / (j - k)
-    return weights
+__all__ = ["SampledTrajectory"]
 
 
 @dataclass
@@ -127,6 +77,11 @@ class SampledTrajectory:
     @property
     def time_span(self):
         return float(self.times_s[0]), float(self.times_s[-1])
+
+    @property
+    def breakpoints(self) -> np.ndarray:
+        """The sample times: the piecewise interpolation is smooth between them (:class:`pushbroom.linesensor.tables.PoseTable`)."""
+        return self.times_s
 
     @classmethod
     def from_opk(cls, times_s, positions_m, opk_rad, order: int = 3) -> "SampledTrajectory":

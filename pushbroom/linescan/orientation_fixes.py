@@ -31,7 +31,7 @@ from frame.adjustment.problem import ParameterSet, ResidualGroup, ResidualKind, 
 from frame.errors import InputError
 
 from .corrected import BORESIGHT_SET, add_boresight_set, base_pose_data, compose, compose_sx
-from .interpolation import lagrange_weights_uniform
+from ..linesensor.interpolation import lagrange_weights_uniform
 from .trajectory import TrajectoryModel
 
 __all__ = ["OrientationFixesTrajectory", "fix_difference_kind"]
@@ -80,6 +80,10 @@ class OrientationFixesTrajectory(TrajectoryModel):
     def fix_times(self, strip_index: int) -> np.ndarray:
         strip = self.strips[strip_index]
         return strip.times_s[0] + self.fix_interval * np.arange(self.fix_count[strip_index])
+
+    def breakpoints(self, strip_index: int) -> np.ndarray:
+        """The samples and the fixes: the corrections' Lagrange windows switch at the fixes."""
+        return np.union1d(super().breakpoints(strip_index), self.fix_times(strip_index))
 
     def add_to_problem(self, problem):
         self.problem = problem

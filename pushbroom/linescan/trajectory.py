@@ -102,6 +102,10 @@ class TrajectoryModel:
     def values(self, name: str) -> np.ndarray:
         return self.problem.parameter_sets[name].values
 
+    def breakpoints(self, strip_index: int) -> np.ndarray:
+        """Times where the strip's pose is smooth only piecewise: its samples (the interpolation's joints)."""
+        return self.strips[strip_index].times_s
+
     def trajectory(self, strip_index: int) -> "StripTrajectory":
         """A view of one strip's adjusted EO(t) for :func:`project` and :func:`localize`."""
         return StripTrajectory(self, strip_index)
@@ -120,3 +124,7 @@ class StripTrajectory:
     @property
     def time_span(self):
         return self.model.strips[self.strip_index].time_span
+
+    @property
+    def breakpoints(self):
+        return self.model.breakpoints(self.strip_index)

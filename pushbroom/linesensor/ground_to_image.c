@@ -232,6 +232,6 @@ void search(i64 n, const double* xyz, const double* up, const double* column, in
     if (!(residual <= tol_px)) st = NOT_CONVERGED;
     if (!(p3 > 0)) st = BEHIND;
     out_status[i] = st;
-    if (st == OK) { out_t[i] = found; out_col[i] = column_px; out_residual[i] = residual; }
+    if (st == OK || st == OUTSIDE_DETECTOR) { out_t[i] = found; out_col[i] = column_px; out_residual[i] = residual; }
   }
 }

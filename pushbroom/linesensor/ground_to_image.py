@@ -61,7 +61,8 @@ class PointCorrections:
 
 @dataclass
 class SearchResult:
-    """time_s, col (nan where not found), status (int8), residual_px (the verified bound)."""
+    """time_s, col, residual_px (the verified bound) of verified roots (``ok`` and ``outside_detector``,
+    nan for the others), and the status (int8)."""
 
     time_s: np.ndarray
     col: np.ndarray
@@ -166,9 +167,10 @@ def search_numpy(pose_table, detector, xyz, corr: PointCorrections, span, n_cols
         st[~(p3 > 0)] = BEHIND
         status[found] = st
         col[found], residual[found] = col_f, residual_f
-    ok = status == OK
-    return SearchResult(np.where(ok, time_s, np.nan), np.where(ok, col, np.nan), status,
-                        np.where(ok, residual, np.nan))
+    # verified roots keep their numbers, also off the detector (the caller decides what to show)
+    verified = (status == OK) | (status == OUTSIDE_DETECTOR)
+    return SearchResult(np.where(verified, time_s, np.nan), np.where(verified, col, np.nan), status,
+                        np.where(verified, residual, np.nan))
 
 
 _SOURCE = Path(__file__).with_name("ground_to_image.c")

@@ -5,7 +5,8 @@ around t,
 
     p(t) = sum_j w_j(t) y_{s+j},     w_j(t) = prod_{k != j} (t - t_{s+k}) / (t_{s+j} - t_{s+k}),
 
-with the window centred on the sample interval [t_i, t_{i+1}] of t (``s = i - floor(degree / 2)``).
+with the window centred on the sample interval [t_i, t_{i+1}] of t (``s = i - floor((degree - 1) / 2)``:
+for an even degree one sample more on the right).
 Near the ends of the table the window either shifts inward (``ends="shift"``: always
 ``degree + 1`` samples, the window of the GNSS/IMU strips) or shrinks symmetrically
 (``ends="shrink"``: degree 7, 5, 3, 1 windows, the convention of CSM line-scan models, for an odd
@@ -79,7 +80,7 @@ def lagrange_window(sample_times, t, degree: int, inverse_denominators=None, end
         raise InputError(f"lagrange_window: ends must be one of {ENDS}, found {ends!r}")
     interval = np.clip(np.searchsorted(sample_times, t, side="right") - 1, 0, n - 2)
     if ends == "shift":
-        start = np.clip(interval - degree // 2, 0, n - degree - 1)
+        start = np.clip(interval - (degree - 1) // 2, 0, n - degree - 1)
         inverse = None if inverse_denominators is None else inverse_denominators[start]
         return start, _weights(sample_times, t, start, degree + 1, inverse)
     if degree % 2 == 0:

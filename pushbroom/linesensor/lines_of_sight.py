@@ -78,12 +78,22 @@ class FocalPlaneLine(LineOfSight):
     def of(cls, sensor, line_id: str) -> "FocalPlaneLine":
         """The line ``line_id`` of a :class:`pushbroom.linescan.LineSensor` (with its calibration)."""
         sensor.line(line_id)  # a clear error for an unknown line
-        return cls(sensor.detectors, lambda col: sensor.focal_plane(line_id, col), sensor.focal_length_mm,
+        return cls(sensor.detectors, _SensorLine(sensor, str(line_id)), sensor.focal_length_mm,
                    sensor.principal_point_mm)
 
     def directions(self, col):
         xy = self.focal_plane(_columns(col)).reshape(-1, 2) - self.principal_point_mm
         return np.column_stack([xy, np.full(len(xy), -self.focal_length_mm)])
+
+
+class _SensorLine:
+    """col -> focal-plane (x, y) mm of one CCD line of a LineSensor (a picklable callable)."""
+
+    def __init__(self, sensor, line_id):
+        self.sensor, self.line_id = sensor, line_id
+
+    def __call__(self, col):
+        return self.sensor.focal_plane(self.line_id, col)
 
 
 class FocalPlanePolynomials:

@@ -121,9 +121,16 @@ class LineSensorModel:
         if not lo < hi:
             raise InputError(f"LineSensorModel: the image's rows ({image[0]:.6f} .. {image[1]:.6f} s) lie outside the "
                              f"trajectory's time span {trajectory.time_span}")
+        #: the times of the image's rows within the trajectory: where ``project`` looks
         self.search_span = (lo, hi)
         self._pose_table = None
         self._detector_table = None
+
+    def __getstate__(self):
+        # the tables are rebuilt where the model is unpickled (a Dask worker): they are large
+        state = dict(self.__dict__)
+        state["_pose_table"] = state["_detector_table"] = None
+        return state
 
     # -- size and copies ------------------------------------------------------------------
     @property
@@ -157,11 +164,11 @@ class LineSensorModel:
 
     @property
     def pose_table(self) -> PoseTable:
-        """The certified pose table over :attr:`search_span` (rotation target 1e-7 of a pixel)."""
+        """The certified pose table over the trajectory's span (rotation target 1e-7 of a pixel)."""
         if self._pose_table is None:
             pixel = float(np.min(self.detector_table.pixel_size))
             period = float(np.min(self.datation.periods_s))
-            self._pose_table = PoseTable(self.trajectory, *self.search_span, max_step_s=max(64 * period, 1e-3),
+            self._pose_table = PoseTable(self.trajectory, *self.trajectory_span, max_step_s=max(64 * period, 1e-3),
                                          rotation_tolerance_rad=1e-7 * pixel)
         return self._pose_table
 
@@ -262,8 +269,17 @@ class LineSensorModel:
         return PointCorrections(up, column, self.corrections.light_time, self.corrections.aberration,
                                 self.body.angular_velocity)
 
-    def project(self, xyz, compiled: bool | None = None) -> ProjectionResult:
-        """Image coordinates of world points (n, 3) (or one point (3,)) and a status per point."""
+    def project(self, xyz, compiled: bool | None = None, max_iterations: int = 60,
+                extrapolate: bool = False) -> ProjectionResult:
+        """Image coordinates of world points (n, 3) (or one point (3,)) and a status per point.
+
+        ``compiled``: None uses the compiled search when available, True requires it, False the
+        numpy form (:func:`.ground_to_image.search`); ``max_iterations`` bounds the Newton steps.
+        ``extrapolate``: search the trajectory's whole time span and keep the (verified)
+        coordinates of points imaged off the image, beyond its rows or its detector, with their
+        status ``outside_time`` / ``outside_detector`` (an RPC fitted to the model needs them);
+        otherwise only ``ok`` points have numbers.
+        """
         xyz = np.asarray(xyz, dtype=float)
         scalar = xyz.ndim == 1
         xyz = np.ascontiguousarray(np.atleast_2d(xyz))
@@ -280,14 +296,22 @@ class LineSensorModel:
         if len(idx):
             points = xyz[idx]
             period = float(np.min(self.datation.periods_s))
-            scale = max(abs(self.search_span[0]), abs(self.search_span[1]), 1.0)
+            span = self.trajectory_span if extrapolate else self.search_span
+            scale = max(abs(span[0]), abs(span[1]), 1.0)
             # a Newton step of 1e-7 rows leaves an error far below it (the next step would be ~1e-12)
             tolerance_t = max(1e-7 * period, 8 * np.finfo(float).eps * scale)
-            found = search(self.pose_table, self.detector_table, points, self._point_corrections(points),
-                           self.search_span, self.n_cols, tolerance_t, self.tolerance_px, compiled=compiled)
-            status[idx], col[idx], time_s[idx], residual[idx] = found.status, found.col, found.time_s, found.residual_px
-            ok = idx[found.status == OK]
-            row[ok] = self.datation.row(time_s[ok])
+            found = search(self.pose_table, self.detector_table, points, self._point_corrections(points), span,
+                           self.n_cols, tolerance_t, self.tolerance_px, max_iterations, compiled=compiled)
+            status[idx], time_s[idx], col[idx], residual[idx] = found.status, found.time_s, found.col, found.residual_px
+            verified = np.isfinite(time_s)
+            row[verified] = self.datation.row(time_s[verified])
+            rows = self.datation.row_span
+            if rows is not None:
+                beyond = verified & ~((row >= rows[0]) & (row <= rows[1]))
+                status[beyond] = OUTSIDE_TIME
+            if not extrapolate:
+                hide = status != OK
+                col[hide], row[hide], time_s[hide], residual[hide] = np.nan, np.nan, np.nan, np.nan
         if scalar:
             return ProjectionResult(col[0], row[0], time_s[0], status[0], residual[0])
         return ProjectionResult(col, row, time_s, status, residual)

@@ -43,6 +43,12 @@ def hermite_basis(u):
     return basis, slopes
 
 
+def _one_sided(f0, f1, f2, d1, d2):
+    """f'(t0) of the parabola through f(t0), f(t0 + d1), f(t0 + d2) (d1, d2 of one sign, d1 != d2)."""
+    d1, d2 = d1[:, None], d2[:, None]
+    return (-(d1 + d2) / (d1 * d2) * f0 + d2 / (d1 * (d2 - d1)) * f1 - d1 / (d2 * (d2 - d1)) * f2)
+
+
 def _pose_values(trajectory, t):
     position, rotation = trajectory.pose(t)
     return np.hstack([np.asarray(position, float).reshape(-1, 3), np.asarray(rotation, float).reshape(-1, 9)])
@@ -118,11 +124,13 @@ class PoseTable:
         delta = h / 64.0
         a = nodes[:-1]
         b = nodes[1:]
-        f = _pose_values(self.trajectory, np.concatenate([a + delta, a + 2 * delta, b - delta, b - 2 * delta]))
+        a1, a2, b1, b2 = a + delta, a + 2 * delta, b - delta, b - 2 * delta
+        f = _pose_values(self.trajectory, np.concatenate([a1, a2, b1, b2]))
         n = len(h)
         fa1, fa2, fb1, fb2 = f[:n], f[n:2 * n], f[2 * n:3 * n], f[3 * n:]
-        start = (-3.0 * values[:-1] + 4.0 * fa1 - fa2) / (2.0 * delta[:, None])
-        end = (3.0 * values[1:] - 4.0 * fb1 + fb2) / (2.0 * delta[:, None])
+        # the steps as the times really are (t + delta rounds at GPS-week times of 4e5 s)
+        start = _one_sided(values[:-1], fa1, fa2, a1 - a, a2 - a)
+        end = _one_sided(values[1:], fb1, fb2, b1 - b, b2 - b)
         return start, end
 
     def _errors(self):

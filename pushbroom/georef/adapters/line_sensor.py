@@ -25,28 +25,39 @@ class LineSensorAdapter:
     model : LineSensorModel
     crs, cartesian_crs : pyproj.CRS or None
         The ground CRS of ``project``/``localize`` and the CRS of the world frame (the rays).
-    to_world : callable
-        (x, y, z) 1-D arrays in ``crs`` -> world points (n, 3); None: the identity.
-    from_world : callable
-        world points (n, 3) -> (x, y, z) in ``crs``; None: the identity.
+
+    Subclasses whose ground coordinates are not the world frame's override :meth:`to_world` and
+    :meth:`from_world`.
     """
 
     #: points per call of the search (its per-point arrays stay a few tens of MB)
     chunk = 262_144
 
-    def __init__(self, model: LineSensorModel, crs=None, cartesian_crs=None, to_world=None, from_world=None):
+    def __init__(self, model: LineSensorModel, crs=None, cartesian_crs=None):
         self.model = model
         self.crs, self.cartesian_crs = crs, cartesian_crs
-        self._to_world = to_world or (lambda x, y, z: np.stack([x, y, z], axis=1))
-        self._from_world = from_world or (lambda xyz: (xyz[:, 0], xyz[:, 1], xyz[:, 2]))
         self.width = model.n_cols
         self.height = model.n_rows
 
+    def to_world(self, x, y, z):
+        """Ground coordinates (1-D arrays) in ``crs`` -> world points (n, 3)."""
+        return np.stack([x, y, z], axis=1)
+
+    def from_world(self, xyz):
+        """World points (n, 3) -> (x, y, z) in ``crs``."""
+        return xyz[:, 0], xyz[:, 1], xyz[:, 2]
+
     def project(self, x, y, z):
-        """Ground (x, y, z) in ``crs`` to (col, row, status); nan and False where not ``ok``."""
+        """Ground (x, y, z) in ``crs`` to (col, row, status).
+
+        As the sensor interface says, points imaged off the image keep their (verified) (col, row)
+        (the model's ``extrapolate``) and status True; callers test the image bounds themselves.
+        False (and nan) where there is no verified root: behind the sensor, not seen in the
+        trajectory's time span, not converged.
+        """
         def chunk(x, y, z):
-            res = self.model.project(self._to_world(x, y, z))
-            return res.col, res.row, res.status == OK
+            res = self.model.project(self.to_world(x, y, z), extrapolate=True)
+            return res.col, res.row, np.isfinite(res.col)
 
         return project_in_chunks(chunk, x, y, z, self.chunk)
 
@@ -76,6 +87,6 @@ class LineSensorAdapter:
         x, y = np.full(col.size, np.nan), np.full(col.size, np.nan)
         ok = res.status == OK
         if ok.any():
-            gx, gy, _ = self._from_world(res.xyz[ok])
+            gx, gy, _ = self.from_world(res.xyz[ok])
             x[ok], y[ok] = gx, gy
         return reshape(shape, x, y, ok)

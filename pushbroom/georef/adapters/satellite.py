@@ -37,10 +37,15 @@ class SatelliteSensor(LineSensorAdapter):
         if not model.body.is_earth:
             raise InputError(f"SatelliteSensor: the model images {model.body.name!r}; geographic coordinates of "
                              "EPSG:4979 need the Earth")
-        ellipsoid = model.body.ellipsoid
-        super().__init__(model, as_crs("EPSG:4979"), as_crs("EPSG:4978"),
-                         to_world=lambda lon, lat, h: ecef_from_geodetic(lon, lat, h, ellipsoid),
-                         from_world=lambda xyz: geodetic_from_ecef(xyz, ellipsoid))
+        super().__init__(model, as_crs("EPSG:4979"), as_crs("EPSG:4978"))
+
+    def to_world(self, lon, lat, h):
+        """Geodetic (degrees, ellipsoidal m) -> ECEF (n, 3)."""
+        return ecef_from_geodetic(lon, lat, h, self.model.body.ellipsoid)
+
+    def from_world(self, xyz):
+        """ECEF (n, 3) -> lon, lat (degrees), h (m)."""
+        return geodetic_from_ecef(xyz, self.model.body.ellipsoid)
 
     @classmethod
     def from_metadata(cls, path, aberration=True, refraction=True, light_time=True) -> "SatelliteSensor":

@@ -40,30 +40,31 @@ def test_rpc_fitted_to_the_worldview_rigorous_model():
     refraction switched off; the vendor's own RPC scatters by 0.041 px about this model)."""
     from pushbroom.satellite.worldview import read_worldview
 
+    from pushbroom.georef.adapters import SatelliteSensor
+
     metadata = read_worldview(WV01)
-    sensor = metadata.sensor()
+    sensor = SatelliteSensor(metadata.sensor())  # geodetic ground coordinates
     # Ground box of the image: its border localized at the lowest and highest heights.
-    c = np.linspace(0, sensor.n_cols - 1, 9)
-    r = np.linspace(0, sensor.n_rows - 1, 9)
-    col = np.concatenate([c, c, np.zeros(9), np.full(9, sensor.n_cols - 1.0)])
-    row = np.concatenate([np.zeros(9), np.full(9, sensor.n_rows - 1.0), r, r])
+    c = np.linspace(0, sensor.width - 1, 9)
+    r = np.linspace(0, sensor.height - 1, 9)
+    col = np.concatenate([c, c, np.zeros(9), np.full(9, sensor.width - 1.0)])
+    row = np.concatenate([np.zeros(9), np.full(9, sensor.height - 1.0), r, r])
     heights = (-200.0, 600.0)
     lons, lats = [], []
     for h in heights:
-        lon, lat, status = sensor.localize(col, row, np.full(col.shape, h))
-        assert np.all(status == 0)
+        lon, lat, ok = sensor.localize(col, row, np.full(col.shape, h))
+        assert np.all(ok)
         lons.append(lon)
         lats.append(lat)
     lon, lat = np.concatenate(lons), np.concatenate(lats)
     bounds = (lon.min(), lon.max(), lat.min(), lat.max(), *heights)
 
     def project(lon, lat, h):
-        c, r, status = sensor.project(lon, lat, h)
-        c = np.where(status == 0, c, np.nan)
-        return c, np.where(status == 0, r, np.nan)
+        c, r, ok = sensor.project(lon, lat, h)
+        return np.where(ok, c, np.nan), np.where(ok, r, np.nan)
 
-    rpc, report = fit_rpc(project, bounds, width=sensor.n_cols, height=sensor.n_rows)
-    print(f"\nWorldView-1 ({sensor.n_cols} x {sensor.n_rows} px): {report}")
+    rpc, report = fit_rpc(project, bounds, width=sensor.width, height=sensor.height)
+    print(f"\nWorldView-1 ({sensor.width} x {sensor.height} px): {report}")
     assert report.n_check > 0.9 * 30 * 30 * 13
     assert report.rms_error_px < 0.05
     assert report.max_error_px < 0.1
@@ -130,51 +131,32 @@ def test_rpc_cannot_follow_an_aircraft_line_image(ads):
 
 
 def _simulated_satellite(roll_deg=15.0):
-    """pushbroom.satellite's rigorous model on a simulated strip: polar orbit at 630 km (ECEF, with
-    the Earth's rotation), yaw-steered nadir attitude rolled across track, 6000 x 8000 px at 0.8 m."""
-    from scipy.spatial.transform import Rotation
+    """A simulated strip: polar orbit at 630 km (ECEF, with the Earth's rotation), yaw-steered nadir
+    attitude rolled across track, 6000 x 8000 px at 0.8 m (pushbroom.simulate.orbit)."""
+    from pushbroom.georef.adapters import SatelliteSensor
+    from pushbroom.simulate.orbit import OrbitSpec, simulated_satellite
 
-    from pushbroom.satellite import AttitudeTable, DetectorLine, Ephemeris, SatelliteLineSensor
-
-    earth_rate, gm, radius = 7.2921150e-5, 3.986004418e14, 7_008_137.0
-    t = np.arange(-10.0, 10.05, 0.1)
-    n_orbit = np.sqrt(gm / radius**3)
-    lon, arg = np.radians(20.0) - earth_rate * t, n_orbit * t + np.radians(40.0)
-    pos = radius * np.column_stack([np.cos(arg) * np.cos(lon), np.cos(arg) * np.sin(lon), np.sin(arg)])
-    vel = radius * np.column_stack([
-        -np.sin(arg) * n_orbit * np.cos(lon) + np.cos(arg) * np.sin(lon) * earth_rate,
-        -np.sin(arg) * n_orbit * np.sin(lon) - np.cos(arg) * np.cos(lon) * earth_rate,
-        np.cos(arg) * n_orbit])
-    z = -pos / np.linalg.norm(pos, axis=1, keepdims=True)
-    x = vel - np.sum(vel * z, axis=1, keepdims=True) * z
-    x /= np.linalg.norm(x, axis=1, keepdims=True)
-    body = np.stack([x, np.cross(z, x), z], axis=2) @ Rotation.from_euler("x", roll_deg, degrees=True).as_matrix()
-    n_cols, n_rows, pitch, pd = 6000, 8000, 0.008, 6300.0
-    detector = DetectorLine(origin_x_mm=0.0, origin_y_mm=(n_cols - 1) / 2 * pitch, pitch_mm=pitch,
-                            principal_distance_mm=pd)
-    return SatelliteLineSensor(Ephemeris(t, pos, vel), AttitudeTable(t, Rotation.from_matrix(body).as_quat()),
-                               detector, first_line_time_s=-0.6, line_period_s=1.0 / 6700.0, n_rows=n_rows,
-                               n_cols=n_cols)
+    return SatelliteSensor(simulated_satellite(OrbitSpec(roll_deg=roll_deg, inclination_deg=90.0)))
 
 
 def test_rpc_fitted_to_a_simulated_satellite_strip_within_0_05_px():
     sensor = _simulated_satellite()
-    c = np.linspace(0, sensor.n_cols - 1, 9)
-    r = np.linspace(0, sensor.n_rows - 1, 9)
-    col = np.concatenate([c, c, np.zeros(9), np.full(9, sensor.n_cols - 1.0)])
-    row = np.concatenate([np.zeros(9), np.full(9, sensor.n_rows - 1.0), r, r])
+    c = np.linspace(0, sensor.width - 1, 9)
+    r = np.linspace(0, sensor.height - 1, 9)
+    col = np.concatenate([c, c, np.zeros(9), np.full(9, sensor.width - 1.0)])
+    row = np.concatenate([np.zeros(9), np.full(9, sensor.height - 1.0), r, r])
     heights = (-100.0, 2500.0)
     ground = [sensor.localize(col, row, np.full(col.shape, h)) for h in heights]
-    assert all(np.all(g[2] == 0) for g in ground)
+    assert all(np.all(g[2]) for g in ground)
     lon = np.concatenate([g[0] for g in ground])
     lat = np.concatenate([g[1] for g in ground])
     bounds = (lon.min(), lon.max(), lat.min(), lat.max(), *heights)
 
     def project(lon, lat, h):
-        c, r, status = sensor.project(lon, lat, h)
-        return np.where(status == 0, c, np.nan), np.where(status == 0, r, np.nan)
+        c, r, ok = sensor.project(lon, lat, h)
+        return np.where(ok, c, np.nan), np.where(ok, r, np.nan)
 
-    rpc, report = fit_rpc(project, bounds, width=sensor.n_cols, height=sensor.n_rows)
+    rpc, report = fit_rpc(project, bounds, width=sensor.width, height=sensor.height)
     errors = _independent_errors(project, rpc, bounds, n=2000)
     print(f"\nsimulated satellite strip (15 deg roll): {report}; random points max {errors.max():.3g} px")
     assert report.n_check > 0.8 * 30 * 30 * 13 and len(errors) > 1500

@@ -16,7 +16,7 @@ import pytest
 
 from frame.collinearity import project_to_focal_plane
 from frame.errors import NotSolvableError
-from pushbroom.linescan import localize, project
+from pushbroom.linescan import line_image_model
 from pushbroom.linescan.bundle import LINE_GROUP, adjust_linescan_block, build_linescan_bundle
 from pushbroom.linescan.calibration import LINE_PARAMETERS, LineCalibration, bending, calibrated_focal_plane
 from pushbroom.linescan.sensor import ads_sensor
@@ -159,7 +159,8 @@ def test_project_and_localize_use_the_calibrated_focal_plane(small_sim):
     xyz = np.column_stack([rng.uniform(100, 500, 3000), rng.uniform(-1100, 1100, 3000), rng.uniform(280, 320, 3000)])
     time0 = float(small_sim.block.images.time0_s[0])
     for line_id in sensor.lines:
-        res = project(sensor, line_id, time0, trajectory, xyz)
+        image = line_image_model(sensor, line_id, time0, trajectory)
+        res = image.project(xyz)
         assert res.ok.mean() > 0.95
         ok = res.ok
         # Independent check: the collinearity at the returned time hits the calibrated detector.
@@ -168,10 +169,10 @@ def test_project_and_localize_use_the_calibrated_focal_plane(small_sim):
         detector = sensor.focal_plane(line_id, res.col[ok])
         row_motion = 0.0065  # mm of along-track image motion per row, about one pixel
         assert np.abs(predicted - detector).max() < 1e-6 * row_motion
-        back = localize(sensor, line_id, time0, trajectory, res.col[ok], res.row[ok], xyz[ok, 2])
+        back = image.localize(res.col[ok], res.row[ok], xyz[ok, 2])
         np.testing.assert_allclose(back.xyz, xyz[ok], atol=1e-5)
         # The calibration matters: the nominal sensor images the points elsewhere (up to pixels).
-        nominal = project(small_sim.block.sensors["ads"], line_id, time0, trajectory, xyz[ok])
+        nominal = line_image_model(small_sim.block.sensors["ads"], line_id, time0, trajectory).project(xyz[ok])
         assert np.nanmax(np.abs(nominal.row - res.row[ok])) > 0.5
 
 
@@ -416,15 +417,15 @@ def test_project_with_the_adjusted_sensor_reproduces_the_adjustment_residuals(be
         sel = obs["image"] == k
         strip = int(obs["strip"][sel][0])
         xyz = res.points_xyz[obs["point"][sel]]
-        p = project(sensor, str(images.line_ids[k]), images.timing(k), bundle.model.trajectory(strip), xyz)
+        p = line_image_model(sensor, str(images.line_ids[k]), images.timing(k), bundle.model.trajectory(strip)).project(xyz)
         assert p.ok.all()
         v = np.stack([p.col, p.row], axis=1) - measured[sel]
         # Rows agree closely; cols within the image motion across the residual time (v_col of the
         # adjustment is taken at the measured row, project's at the projected one).
         np.testing.assert_allclose(v[:, 1], res.residuals_px[sel, 1], atol=0.01)
         np.testing.assert_allclose(v[:, 0], res.residuals_px[sel, 0], atol=0.08)
-        nominal = project(bundle.block.sensors["ads"], str(images.line_ids[k]), images.timing(k),
-                          bundle.model.trajectory(strip), xyz)
+        nominal = line_image_model(bundle.block.sensors["ads"], str(images.line_ids[k]), images.timing(k),
+                                   bundle.model.trajectory(strip)).project(xyz)
         assert np.sqrt(np.mean((nominal.row - measured[sel, 1]) ** 2)) > np.sqrt(np.mean(v[:, 1] ** 2)) + 0.1
 
 

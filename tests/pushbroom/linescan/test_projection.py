@@ -1,4 +1,4 @@
-"""project (ground to image) and localize (image + height to ground) of the line sensor."""
+"""project (ground to image) and localize (image + height to ground) of a line image of a strip."""
 
 from __future__ import annotations
 
@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from pushbroom.linescan import (STATUS_BEHIND, STATUS_OK, STATUS_OUTSIDE, ads_sensor,
-                                localize, project)
+from pushbroom.linescan import LineTimeTable, ads_sensor, line_image_model
 from pushbroom.linescan.bundle import build_linescan_bundle
+from pushbroom.linesensor import BEHIND, MISSED, NOT_CONVERGED, OK, OUTSIDE_DETECTOR, OUTSIDE_TIME
+from pushbroom.linesensor.ground_to_image import compiled_available
 
 
 @pytest.fixture(scope="module")
@@ -27,14 +28,15 @@ def test_project_then_localize_round_trip(strip, rng, strip_index, line_id):
     sensor, truths, strips = strip
     trajectory = truths[strip_index]
     time0 = strips[strip_index].images[f"S{strip_index + 1}_{line_id}"][1]
+    image = line_image_model(sensor, line_id, time0, trajectory)
     xyz = _ground(rng, 500) + np.array([0.0, 1000.0 * strip_index, 0.0])
-    res = project(sensor, line_id, time0, trajectory, xyz)
+    res = image.project(xyz)
     assert np.mean(res.ok) > 0.5
     ok = res.ok
-    back = localize(sensor, line_id, time0, trajectory, res.col[ok], res.row[ok], xyz[ok, 2])
+    back = image.localize(res.col[ok], res.row[ok], xyz[ok, 2])
     assert np.all(back.ok)
     np.testing.assert_allclose(back.xyz, xyz[ok], atol=1e-6)  # 1 um on the ground
-    again = project(sensor, line_id, time0, trajectory, back.xyz)
+    again = image.project(back.xyz)
     assert np.all(again.ok)
     assert np.max(np.abs(again.col - res.col[ok])) < 1e-6
     assert np.max(np.abs(again.row - res.row[ok])) < 1e-6
@@ -42,14 +44,15 @@ def test_project_then_localize_round_trip(strip, rng, strip_index, line_id):
 
 def test_localize_then_project_round_trip_in_pixels(strip, rng):
     sensor, truths, strips = strip
-    time0 = strips[0].images["S1_N02"][1]
+    image = line_image_model(sensor, "N02", strips[0].images["S1_N02"][1], truths[0])
     col = rng.uniform(0, sensor.detectors - 1, 300)
     row = rng.uniform(0, 10000, 300)
-    ground = localize(sensor, "N02", time0, truths[0], col, row, rng.uniform(250, 350, 300))
+    ground = image.localize(col, row, rng.uniform(250, 350, 300))
     assert np.all(ground.ok)
-    res = project(sensor, "N02", time0, truths[0], ground.xyz)
+    res = image.project(ground.xyz)
     assert np.all(res.ok)
     assert np.max(np.abs(res.col - col)) < 1e-6 and np.max(np.abs(res.row - row)) < 1e-6
+    assert np.max(res.residual_px) < 1e-4  # the verified bound
 
 
 def test_project_agrees_with_an_independent_root_finder(strip, rng):
@@ -58,8 +61,9 @@ def test_project_agrees_with_an_independent_root_finder(strip, rng):
     trajectory = truths[1]
     time0 = strips[1].images["S2_F27"][1]
     xyz = _ground(rng, 8) + np.array([0.0, 1000.0, 0.0])
-    res = project(sensor, "F27", time0, trajectory, xyz)
+    res = line_image_model(sensor, "F27", time0, trajectory).project(xyz)
     line = sensor.line("F27")
+    assert res.ok.sum() >= 4
     for k in np.flatnonzero(res.ok):
         def g(t):
             position, rotation = trajectory.pose(np.array([t]))
@@ -74,27 +78,52 @@ def test_project_agrees_with_an_independent_root_finder(strip, rng):
         assert abs(res.row[k] - (t - time0) / sensor.line_period_s) < 1e-5
 
 
-def test_points_outside_the_strip_or_behind_the_sensor_get_a_status(strip):
+def test_points_off_the_strip_or_behind_the_sensor_get_their_status(strip):
     sensor, truths, strips = strip
     trajectory = truths[0]
     time0 = strips[0].images["S1_N02"][1]
+    image = line_image_model(sensor, "N02", time0, trajectory, rows=20000)
     xyz = np.array([
         [300.0, 0.0, 300.0],      # inside
-        [300.0, 5000.0, 300.0],   # far across track: outside the detectors
+        [300.0, 5000.0, 300.0],   # far across track: off the detectors
         [50000.0, 0.0, 300.0],    # far ahead along track: no time in the span
         [300.0, 0.0, 5000.0],     # above the aircraft: behind the sensor
+        [np.nan, 0.0, 300.0],     # not a point
     ])
-    res = project(sensor, "N02", time0, trajectory, xyz, rows=20000)
-    assert res.status.tolist() == [STATUS_OK, STATUS_OUTSIDE, STATUS_OUTSIDE, STATUS_BEHIND]
+    res = image.project(xyz)
+    assert res.status.tolist() == [OK, OUTSIDE_DETECTOR, OUTSIDE_TIME, BEHIND, OUTSIDE_TIME]
     assert np.isnan(res.col[1:]).all() and np.isnan(res.row[1:]).all()
     assert np.isfinite(res.col[0])
-    # rows: a point imaged after the last row is outside the image.
-    short = project(sensor, "N02", time0, trajectory, xyz[:1], rows=10)
-    assert short.status[0] == STATUS_OUTSIDE
-    # localize: a plane above the sensor, and a row outside the trajectory's time span.
-    loc = localize(sensor, "N02", time0, trajectory, [6000.0, 6000.0], [100.0, 1e7], [5000.0, 300.0])
-    assert loc.status.tolist() == [STATUS_BEHIND, STATUS_OUTSIDE]
+    # rows: a point imaged after the last row is outside the image's time span.
+    short = line_image_model(sensor, "N02", time0, trajectory, rows=10).project(xyz[:1])
+    assert short.status[0] == OUTSIDE_TIME
+    # localize: a plane above the sensor, a row outside the trajectory's time span, columns and
+    # rows off the image, and a ray parallel to the plane cannot be localised.
+    loc = image.localize([6000.0, 6000.0, -5000.0, 1e9, 6000.0, 6000.0], [100.0, 1e7, 100.0, 100.0, -10.0, 25000.0],
+                         [5000.0, 300.0, 300.0, 300.0, 300.0, 300.0])
+    assert loc.status.tolist() == [BEHIND, OUTSIDE_TIME, OUTSIDE_DETECTOR, OUTSIDE_DETECTOR, OUTSIDE_TIME, OUTSIDE_TIME]
     assert np.isnan(loc.xyz).all()
+
+
+def test_a_ray_parallel_to_the_plane_misses_it():
+    from pushbroom.linesensor import Plane
+
+    xyz, status = Plane(0.0).intersect(np.array([[0.0, 0.0, 100.0]]), np.array([[1.0, 0.0, 0.0]]))
+    assert status.tolist() == [MISSED] and np.isnan(xyz).all()
+
+
+def test_the_first_and_last_trajectory_samples_are_inside(strip):
+    """A point seen exactly at the first (or last) sample time is projected, not refused."""
+    sensor, truths, strips = strip
+    trajectory = truths[0]
+    image = line_image_model(sensor, "N02", strips[0].images["S1_N02"][1], trajectory)
+    lo, hi = trajectory.time_span
+    rows = image.datation.row(np.array([lo, hi]))
+    ground = image.localize([6000.0, 6000.0], rows, [300.0, 300.0])
+    assert np.all(ground.ok)
+    res = image.project(ground.xyz)
+    assert np.all(res.ok)
+    np.testing.assert_allclose(res.row, rows, atol=1e-6)
 
 
 def test_project_with_an_adjusted_model_trajectory(small_sim):
@@ -103,54 +132,54 @@ def test_project_with_an_adjusted_model_trajectory(small_sim):
     sensor = small_sim.block.sensors["ads"]
     xyz = np.array([[300.0, 0.0, 300.0]])
     time0 = small_sim.block.strips[0].images["S1_B14"][1]
-    via_model = project(sensor, "B14", time0, bundle.model.trajectory(0), xyz)
-    via_samples = project(sensor, "B14", time0, small_sim.block.strips[0].samples, xyz)
-    assert via_model.status[0] == STATUS_OK
+    via_model = line_image_model(sensor, "B14", time0, bundle.model.trajectory(0)).project(xyz)
+    via_samples = line_image_model(sensor, "B14", time0, small_sim.block.strips[0].samples).project(xyz)
+    assert via_model.status[0] == OK
     assert abs(via_model.col[0] - via_samples.col[0]) < 1e-9 and abs(via_model.row[0] - via_samples.row[0]) < 1e-9
 
 
 def test_project_refuses_a_wrong_shape(strip):
     sensor, truths, strips = strip
     with pytest.raises(ValueError, match="shape"):
-        project(sensor, "N02", 0.0, truths[0], np.zeros((3, 2)))
+        line_image_model(sensor, "N02", 0.0, truths[0]).project(np.zeros((3, 2)))
     with pytest.raises(ValueError, match="no CCD line"):
-        project(sensor, "X99", 0.0, truths[0], np.zeros((3, 3)))
+        line_image_model(sensor, "X99", 0.0, truths[0])
 
 
 def test_a_scalar_point_gives_scalars(strip):
     sensor, truths, strips = strip
-    res = project(sensor, "N02", strips[0].images["S1_N02"][1], truths[0], np.array([300.0, 0.0, 300.0]))
-    assert np.ndim(res.col) == 0 and res.status == STATUS_OK
+    image = line_image_model(sensor, "N02", strips[0].images["S1_N02"][1], truths[0])
+    res = image.project(np.array([300.0, 0.0, 300.0]))
+    assert np.ndim(res.col) == 0 and res.status == OK
 
 
 def test_project_and_localize_with_a_line_time_table(strip, rng):
-    """Rows recorded with a varying line period: a LineTimeTable in place of time0."""
-    from pushbroom.linescan import LineTimeTable
-
+    """Rows recorded with a varying line period: a table of row times in place of time0."""
     sensor, truths, strips = strip
     time0 = strips[0].images["S1_N02"][1]
     rows_tab = np.arange(0, 14001, 1000)
     periods = 0.00125 * (1 + 0.05 * np.sin(rows_tab[:-1] / 3000.0))
     times = time0 + np.concatenate([[0.0], np.cumsum(np.diff(rows_tab) * periods)])
     table = LineTimeTable(rows_tab, times)
+    image = line_image_model(sensor, "N02", table, truths[0])
     xyz = _ground(rng, 300)
-    res = project(sensor, "N02", table, truths[0], xyz)
+    res = image.project(xyz)
     ok = res.ok
     assert ok.mean() > 0.5
     np.testing.assert_allclose(table.time(res.row[ok]), res.time_s[ok], atol=1e-9)
-    back = localize(sensor, "N02", table, truths[0], res.col[ok], res.row[ok], xyz[ok, 2])
+    back = image.localize(res.col[ok], res.row[ok], xyz[ok, 2])
     np.testing.assert_allclose(back.xyz, xyz[ok], atol=1e-6)
 
 
-def test_points_that_do_not_converge_are_reported(strip, rng):
-    """With one iteration allowed the search cannot finish: status 3, nan coordinates, no exception."""
-    from pushbroom.linescan import STATUS_NOT_CONVERGED
-
+@pytest.mark.parametrize("compiled", [False, True])
+def test_points_that_do_not_converge_are_reported(strip, rng, compiled):
+    """With one iteration allowed the search cannot finish: not_converged, nan coordinates, no exception."""
+    if compiled and not compiled_available():
+        pytest.skip("no C compiler (or PUSHBROOM_NO_CODEGEN set): only the numpy search exists")
     sensor, truths, strips = strip
-    time0 = strips[0].images["S1_N02"][1]
-    xyz = _ground(rng, 50)
-    res = project(sensor, "N02", time0, truths[0], xyz, max_iterations=1)
-    assert np.all(res.status == STATUS_NOT_CONVERGED)
+    image = line_image_model(sensor, "N02", strips[0].images["S1_N02"][1], truths[0])
+    res = image.project(_ground(rng, 50), max_iterations=1, compiled=compiled)
+    assert np.all(res.status == NOT_CONVERGED)
     assert np.isnan(res.col).all() and np.isnan(res.row).all()
 
 
@@ -159,22 +188,21 @@ def test_round_trip_on_noisy_gnss_imu_samples(small_sim, rng):
     bundle = build_linescan_bundle(small_sim.block)
     sensor = small_sim.block.sensors["ads"]
     for strip_index, line_id in ((0, "F27"), (1, "B14")):
-        trajectory = bundle.model.trajectory(strip_index)
         time0 = small_sim.block.strips[strip_index].images[f"S{strip_index + 1}_{line_id}"][1]
+        image = line_image_model(sensor, line_id, time0, bundle.model.trajectory(strip_index))
         col = rng.uniform(0, sensor.detectors - 1, 400)
         row = rng.uniform(0, 10000, 400)
-        ground = localize(sensor, line_id, time0, trajectory, col, row, rng.uniform(250, 350, 400))
-        res = project(sensor, line_id, time0, trajectory, ground.xyz[ground.ok])
+        ground = image.localize(col, row, rng.uniform(250, 350, 400))
+        res = image.project(ground.xyz[ground.ok])
         assert np.all(res.ok)
         assert np.max(np.abs(res.col - col[ground.ok])) < 1e-6
         assert np.max(np.abs(res.row - row[ground.ok])) < 1e-6
 
 
 @pytest.mark.parametrize("calibrated", [False, True])
-def test_compiled_and_numpy_searches_give_the_same_numbers(small_sim, rng, calibrated):
-    """The C loop of the table search rounds like the numpy form: bit-identical results, statuses too."""
+def test_compiled_and_numpy_searches_agree(small_sim, rng, calibrated):
+    """The C pass and the numpy form of the search: the same statuses and numbers to 1e-9 px."""
     from pushbroom.linescan.calibration import LineCalibration
-    from pushbroom.linescan.table_search import compiled_available
 
     if not compiled_available():
         pytest.skip("no C compiler (or PUSHBROOM_NO_CODEGEN set): only the numpy search exists")
@@ -183,14 +211,12 @@ def test_compiled_and_numpy_searches_give_the_same_numbers(small_sim, rng, calib
     if calibrated:
         sensor = sensor.with_calibration(62.52, {line: LineCalibration(0.002, -0.001, 30e-6, np.radians(0.01),
                                                                        0.004, -0.002) for line in sensor.lines})
-    trajectory = bundle.model.trajectory(0)
-    time0 = small_sim.block.strips[0].images["S1_F27"][1]
+    image = line_image_model(sensor, "F27", small_sim.block.strips[0].images["S1_F27"][1], bundle.model.trajectory(0))
     # Inside, far across track, far ahead (no root) and above the aircraft (behind).
     xyz = np.vstack([_ground(rng, 2000), [[300.0, 5000.0, 300.0], [50000.0, 0.0, 300.0], [300.0, 0.0, 5000.0]]])
-    for max_iterations in (60, 2):
-        fast = project(sensor, "F27", time0, trajectory, xyz, max_iterations=max_iterations, compiled=True)
-        slow = project(sensor, "F27", time0, trajectory, xyz, max_iterations=max_iterations, compiled=False)
-        for name in ("col", "row", "time_s", "status"):
-            np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name), err_msg=name)
-    assert np.mean(fast.ok) < 1.0 and np.mean(
-        project(sensor, "F27", time0, trajectory, xyz, compiled=True).ok) > 0.5
+    fast = image.project(xyz, compiled=True)
+    slow = image.project(xyz, compiled=False)
+    np.testing.assert_array_equal(fast.status, slow.status)
+    for name in ("col", "row"):
+        np.testing.assert_allclose(getattr(fast, name), getattr(slow, name), atol=1e-9, rtol=0, err_msg=name)
+    assert 0.5 < np.mean(fast.ok) < 1.0

@@ -9,7 +9,7 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from frame.rotation import rotation_matrix
 from pushbroom.linescan import CcdLine, LineSensor, SampledTrajectory, ads_sensor
-from pushbroom.linescan.interpolation import lagrange_window
+from pushbroom.linesensor.interpolation import lagrange_window
 
 
 def test_ads_sensor_geometry():
@@ -21,9 +21,12 @@ def test_ads_sensor_geometry():
 
 
 def test_row_time_and_detector_position():
+    from pushbroom.linescan.sensor import image_datation
+
     sensor = LineSensor("s", 62.5, 0.0065, 5, 0.002, [CcdLine("a", 10.0, 0.1)])
-    assert sensor.row_time(100.0, 3) == pytest.approx(100.006)
-    assert sensor.time_row(100.0, 100.006) == pytest.approx(3.0)
+    datation = image_datation(sensor, 100.0)
+    assert datation.time(3) == pytest.approx(100.006)
+    assert datation.row(100.006) == pytest.approx(3.0)
     np.testing.assert_allclose(sensor.col_to_y_mm("a", [0, 2, 4]), [-0.013 + 0.1, 0.1, 0.013 + 0.1])
     np.testing.assert_allclose(sensor.y_mm_to_col("a", sensor.col_to_y_mm("a", [0.3, 4.2])), [0.3, 4.2])
     np.testing.assert_allclose(sensor.focal_plane("a", [1.0]), [[10.0, -0.0065 + 0.1]])
@@ -119,14 +122,14 @@ def test_samples_must_increase():
 
 def test_line_time_table_and_its_inverse():
     from pushbroom.linescan import LineTimeTable
-    from pushbroom.linescan.sensor import line_period_at, row_to_time, time_to_row
+    from pushbroom.linescan.sensor import image_datation, row_to_time
 
     table = LineTimeTable([0, 100, 300], [10.0, 10.1, 10.4])
     sensor = ads_sensor()
     np.testing.assert_allclose(row_to_time(sensor, table, [0, 50, 200, 400, -10]), [10.0, 10.05, 10.25, 10.55, 9.99])
-    np.testing.assert_allclose(time_to_row(sensor, table, row_to_time(sensor, table, [3.3, 123.4, 350.0])),
-                               [3.3, 123.4, 350.0])
-    np.testing.assert_allclose(line_period_at(sensor, table, [50.0, 200.0]), [0.001, 0.0015])
+    np.testing.assert_allclose(table.row(table.time([3.3, 123.4, 350.0])), [3.3, 123.4, 350.0])
+    np.testing.assert_allclose(table.period([50.0, 200.0]), [0.001, 0.0015])
     assert row_to_time(sensor, 5.0, 8) == pytest.approx(5.0 + 8 * 0.00125)
+    assert image_datation(sensor, table, rows=250).time_span == pytest.approx((10.0 - 0.0005, 10.1 + 149.5 * 0.0015))
     with pytest.raises(ValueError, match="increase strictly"):
         LineTimeTable([0, 0, 1], [1.0, 2.0, 3.0])
