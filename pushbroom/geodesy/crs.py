@@ -442,13 +442,20 @@ def body_fixed_converter(crs, ellipsoid: Ellipsoid, body_name: str, is_earth: bo
     three_d = parsed.to_3d()
     forward = pyproj.Transformer.from_crs(three_d, geocentric, always_xy=True)
     backward = pyproj.Transformer.from_crs(geocentric, three_d, always_xy=True)
+    angular = any("degree" in (axis.unit_name or "") for axis in three_d.axis_info)
+    # pyproj's always_xy does not recognise every planetary axis name (planetocentric latitude
+    # "U", longitude "V"): find the order from a point at longitude 90, latitude 0.
+    probe = backward.transform(0.0, ellipsoid.a_m, 0.0)
+    swap = angular and abs(probe[1] - 90.0) < abs(probe[0] - 90.0)
 
     def to_body(coords):
         c = as_triples(coords, "coords")
-        return np.column_stack(forward.transform(c[:, 0], c[:, 1], c[:, 2]))
+        a, b = (c[:, 1], c[:, 0]) if swap else (c[:, 0], c[:, 1])
+        return np.column_stack(forward.transform(a, b, c[:, 2]))
 
     def from_body(xyz):
         x = as_triples(xyz, "xyz")
-        return np.column_stack(backward.transform(x[:, 0], x[:, 1], x[:, 2]))
+        a, b, h = backward.transform(x[:, 0], x[:, 1], x[:, 2])
+        return np.column_stack([b, a, h] if swap else [a, b, h])
 
-    return to_body, from_body, parsed.is_geographic, parsed.name
+    return to_body, from_body, angular, parsed.name

@@ -7,8 +7,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from frame.errors import ProjectFormatError
+from pushbroom.linesensor import OK, Corrections
 from pushbroom.satellite.dimap import read_dimap
-from pushbroom.satellite.model import STATUS_OK, Corrections
 
 from .conftest import synthetic_tables
 
@@ -70,11 +70,12 @@ def test_timing_and_look_vectors(tmp_path, reference):
     assert (md.n_rows, md.n_cols) == (3000, 2000)
     assert md.line_period_s == pytest.approx(PERIOD_MS * 1e-3)
     assert md.first_line_time_s == pytest.approx(0.0, abs=1e-9)   # START = line 1 = row 0
-    sensor = md.sensor(Corrections(aberration=False, refraction=False))
+    sensor = md.sensor(Corrections())
     col = np.array([0.0, 999.0, 1999.0])
     row = np.array([0.0, 1500.0, 2999.0])
-    x, status = sensor.localize_ecef(col, row, [0.0, 200.0, 500.0])
-    assert np.all(status == STATUS_OK)
+    ground = sensor.localize(col, row, [0.0, 200.0, 500.0])
+    assert np.all(ground.status == OK)
+    x = ground.xyz
     # The ray, seen in the body frame of the synthetic attitude at t(row), is (tan psi_y, -tan psi_x, 1).
     t_abs = -0.4 + row * PERIOD_MS * 1e-3
     t, pos, vel, q = synthetic_tables()
@@ -93,11 +94,11 @@ def test_project_inverts_localize(tmp_path):
     sensor = read_dimap(write_dimap(tmp_path / "DIM.XML")).sensor()
     col, row = np.meshgrid(np.linspace(0, 1999, 6), np.linspace(0, 2999, 6))
     col, row = col.ravel(), row.ravel()
-    lon, lat, status = sensor.localize(col, row, 100.0)
-    c2, r2, s2 = sensor.project(lon, lat, np.full(col.shape, 100.0))
-    assert np.all(s2 == STATUS_OK)
-    np.testing.assert_allclose(c2, col, atol=1e-6)
-    np.testing.assert_allclose(r2, row, atol=1e-6)
+    ground = sensor.localize(col, row, 100.0)
+    res = sensor.project(ground.xyz)
+    assert np.all(res.status == OK)
+    np.testing.assert_allclose(res.col, col, atol=1e-6)
+    np.testing.assert_allclose(res.row, row, atol=1e-6)
 
 
 def test_errors_name_the_element(tmp_path):

@@ -32,7 +32,7 @@ def test_to_ground_then_to_image_round_trip(tmp_path, dimap):
     assert [r["status"] for r in rows] == ["ok", "ok"]
     # Independent check: the same localisation through the library, converted by pyproj.
     sensor = read_satellite_metadata(dimap).sensor()
-    x, _ = sensor.localize_ecef([10.5, 1500.0], [20.25, 2900.0], [0.0, 850.5])
+    x = sensor.localize([10.5, 1500.0], [20.25, 2900.0], [0.0, 850.5]).xyz
     utm = ComputationFrame.ecef("EPSG:32634").crs_from_ecef(x)
     got = np.array([[float(r[c]) for c in "xyz"] for r in rows])
     np.testing.assert_allclose(got, utm, atol=1e-3)
@@ -53,7 +53,7 @@ def test_points_outside_are_reported(tmp_path, dimap, capsys):
     points.write_text("point,x,y,z\nfar,-100.0,-40.0,0\n")
     assert main(["georef", str(dimap), "--to-image", str(points)]) == 0
     out = capsys.readouterr().out
-    assert out.splitlines() == ["point,col,row,status", "far,,,outside"]
+    assert out.splitlines() == ["point,col,row,status", "far,,,outside_time"]
 
 
 def test_summary_and_bad_input(tmp_path, dimap, capsys):
