@@ -49,6 +49,7 @@ from .self_calibration.analysis import self_calibration_analysis
 from .systematic_errors import earth_curvature_correction, refraction_correction
 
 __all__ = ["BundleOptions", "FrameBundle", "BundleResult", "build_bundle", "adjust_block", "check_datum", "data_snooping", "sigma_parts",
+           "refuse_without_observations",
            "redundancy_of", "opk_covariance", "NEAR_FIXED_ANGLE_RAD"]
 
 #: Sigma used where an attitude angle is fixed (0) but the other angles are not: a rotation
@@ -131,6 +132,32 @@ def _positions(ids: np.ndarray, wanted: np.ndarray, what: str) -> np.ndarray:
     return order[at].astype(np.int64)
 
 
+def refuse_without_observations(kept: int, given: int, ignored: list, where: str) -> None:
+    """Refuse a block none of whose image observations can be used (before any array is built).
+
+    A point enters the adjustment when it is seen in at least two images or its X, Y and Z are
+    all control coordinates; the observations of the other points are ignored.  When that leaves
+    nothing, the block cannot be adjusted: :class:`NotSolvableError` says why and names the
+    ignored points.
+
+    Parameters
+    ----------
+    kept, given : int
+        Observations that remain, and that were read.
+    ignored : list of str
+        Ids of the points left out.
+    where : str
+        The file of the observations, for the message.
+    """
+    if kept > 0:
+        return
+    names = ", ".join(ignored[:10]) + (" ..." if len(ignored) > 10 else "")
+    raise NotSolvableError(
+        f"no image observation can be used: none of the {given} observation(s) of {where} belongs to a point "
+        f"seen in at least two images or with control coordinates for X, Y and Z (ignored: {len(ignored)} "
+        f"point(s){': ' + names if names else ''}); add images that see the points again, or control points")
+
+
 def build_bundle(block: FrameBlock) -> FrameBundle:
     """Parameter sets and residual groups of a frame block (approximate values included)."""
     camera_ids = list(block.cameras)
@@ -156,6 +183,7 @@ def build_bundle(block: FrameBlock) -> FrameBundle:
     usable = (rays >= 2) | fully_observed
     ignored = [str(all_ids[i]) for i in np.flatnonzero(~usable & (rays > 0))]
     keep_obs = usable[obs_point]
+    refuse_without_observations(int(keep_obs.sum()), len(obs), ignored, "image_points.csv")
     used_points = usable & ((rays > 0) | fully_observed)
     new_index = np.cumsum(used_points) - 1
     point_ids = all_ids[used_points]

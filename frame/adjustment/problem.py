@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, NotSolvableError
 from .codegen import BatchFunction
 from .manifolds import Manifold
 
@@ -180,7 +180,12 @@ class ResidualGroup:
     def __post_init__(self):
         self.indices = [np.asarray(i, dtype=np.int64).ravel() for i in self.indices]
         n = len(self.indices[0]) if self.indices else 0
-        self.data = np.asarray(self.data, dtype=float).reshape(n, -1) if self.kind.n_data else np.zeros((n, 0))
+        # (n, n_data) named explicitly: reshape(n, -1) cannot infer the width of an empty group.
+        data = np.asarray(self.data, dtype=float)
+        if self.kind.n_data and data.size != n * self.kind.n_data:
+            raise InputError(f"residual group {self.name!r}: expected {self.kind.n_data} data values per observation "
+                             f"for {n} observations, found {data.size} values")
+        self.data = data.reshape(n, self.kind.n_data) if self.kind.n_data else np.zeros((n, 0))
         self.sigma = np.broadcast_to(np.asarray(self.sigma, dtype=float), (n, self.kind.n_residual)).copy()
         if self.active is None:
             self.active = np.ones(n, dtype=bool)
@@ -207,6 +212,15 @@ class Problem:
         return parameter_set
 
     def add_residual_group(self, group: ResidualGroup) -> ResidualGroup:
+        """Add a group of observations; a group without any is refused (:class:`NotSolvableError`).
+
+        An empty group would contribute nothing to the normal equations, and every array of its
+        linearization would have zero rows; a model whose observations of one kind all dropped
+        out says so here rather than deep inside the solver.
+        """
+        if len(group) == 0:
+            raise NotSolvableError(f"residual group {group.name!r} has no observations: the block gives nothing "
+                                   "of this kind to adjust")
         for name, index, manifold in zip(group.parameter_sets, group.indices, group.kind.manifolds):
             if name not in self.parameter_sets:
                 raise InputError(f"residual group {group.name!r} reads unknown parameter set {name!r}")

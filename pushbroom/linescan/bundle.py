@@ -43,7 +43,8 @@ from frame.adjustment.priors import euclidean_prior_kind, pose_prior_kind
 from frame.adjustment.problem import ParameterSet, Problem, ResidualGroup
 from frame.adjustment.reliability import redundancy_numbers, w_statistics
 from frame.adjustment.statistics import difference_table
-from frame.bundle import NEAR_FIXED_ANGLE_RAD, BundleOptions, opk_covariance, sigma_parts, solve_and_snoop
+from frame.bundle import (NEAR_FIXED_ANGLE_RAD, BundleOptions, opk_covariance, refuse_without_observations, sigma_parts,
+                          solve_and_snoop)
 from frame.bundle_residuals import frame_collinearity_kind
 from frame.camera import FrameCamera
 from frame.errors import InputError, NotSolvableError
@@ -199,6 +200,7 @@ def build_linescan_bundle(block) -> LinescanBundle:
     keep_all = usable[obs_point_all]
     obs_point_all = new_index[obs_point_all]
     keep_line = keep_all[:n_line]
+    refuse_without_observations(int(keep_line.sum()), n_line, ignored, "image_points.csv (line images)")
     line_kept = np.flatnonzero(keep_line)
     line_point = obs_point_all[:n_line][keep_line]
 

@@ -185,3 +185,27 @@ def test_robust_and_snooping_outputs_without_warnings(tmp_path):
     assert rows[0] == "point,image,v_col,v_row,w,redundancy,weight"
     removed = [r for r in rows[1:] if r.split(",")[2] == ""]
     assert len(removed) >= 3
+
+
+def _keep_one_image(folder: Path, images_file: str) -> str:
+    """Keep the first image of ``images_file`` and its observations, and make every control point a check point."""
+    lines = (folder / images_file).read_text().splitlines()
+    header, first = lines[0], next(line for line in lines[1:] if line and not line.startswith("#"))
+    (folder / images_file).write_text(f"{header}\n{first}\n")
+    image = first.split(",")[0]
+    points = (folder / "image_points.csv").read_text().splitlines()
+    kept = [line for line in points[1:] if line.split(",")[1] == image]
+    (folder / "image_points.csv").write_text("\n".join([points[0], *kept]) + "\n")
+    ground = folder / "ground_points.csv"
+    ground.write_text(ground.read_text().replace(",control", ",check"))
+    return image
+
+
+def test_a_block_whose_observations_all_drop_out_exits_3_naming_what_is_missing(project, capsys):
+    """Issue 11, item 1: one image left, so every point has one ray and none is control."""
+    _keep_one_image(project, "images.csv")
+    assert main(["adjust", str(project), "--quiet"]) == 3
+    err = capsys.readouterr().err
+    assert "no image observation can be used" in err and "image_points.csv" in err
+    assert "seen in at least two images" in err and "Traceback" not in err
+    assert not (project / "out").exists()

@@ -296,3 +296,20 @@ def test_line_times_csv(small_sim, folder, tmp_path):
     (p / "line_times.csv").write_text(f"image,row,time\nS1_N02,0,{time0:.9f}\nS1_N02,0,{time0 + 1.0:.9f}\n")
     error = _error(p)
     assert error.line == 3 and error.column == "row" and "increase strictly" in str(error)
+
+
+def test_a_strip_block_whose_observations_all_drop_out_exits_3(folder, tmp_path, capsys):
+    """Issue 11, item 1 for line images: one line image of one strip left, nothing controlled."""
+    p = _copy(folder, tmp_path)
+    strips = (p / "strips.csv").read_text().splitlines()
+    (p / "strips.csv").write_text("\n".join(strips[:2]) + "\n")
+    image, strip = strips[1].split(",")[:2]
+    points = (p / "image_points.csv").read_text().splitlines()
+    (p / "image_points.csv").write_text("\n".join([points[0]] + [r for r in points[1:] if r.split(",")[1] == image]) + "\n")
+    samples = (p / "trajectory.csv").read_text().splitlines()
+    (p / "trajectory.csv").write_text("\n".join(r for r in samples if r.startswith(("strip,", "#")) or r.split(",")[0] == strip) + "\n")
+    (p / "ground_points.csv").write_text((p / "ground_points.csv").read_text().replace(",control", ",check"))
+    assert main(["adjust", str(p), "--quiet"]) == 3
+    err = capsys.readouterr().err
+    assert "no image observation can be used" in err and "line images" in err
+    assert not (p / "out").exists()
