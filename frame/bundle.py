@@ -507,6 +507,9 @@ class BundleResult:
     #: Per camera with an additional-parameter set: the analysis of
     #: :func:`frame.self_calibration.analysis.self_calibration_analysis` (values, sigmas, t).
     self_calibration: list = field(default_factory=list)
+    #: Points data snooping took out (dicts ``point``, ``reason``); their rows of ``points_xyz``
+    #: and ``points_sigma`` are nan.
+    dropped_points: list = field(default_factory=list)
 
 
 def opk_covariance(rotations: np.ndarray, tangent_cov: np.ndarray) -> np.ndarray:
@@ -540,6 +543,41 @@ _redundancy = redundancy_of
 _opk_covariance = opk_covariance
 
 
+def undetermined_points(problem: Problem, image_groups: list, candidates) -> np.ndarray:
+    """Those of ``candidates`` (point indices) that fewer than two active rays and no full control determine.
+
+    Rays are the active observations of the image-observation groups ``image_groups`` that read
+    the point; a point is fully controlled when each of its X, Y and Z is fixed or observed by an
+    active row of a group that reads the points alone (the control coordinates).  This is the
+    rule by which :func:`build_bundle` ignores points of the input.
+    """
+    candidates = np.unique(np.asarray(candidates, dtype=np.int64))
+    points = problem.parameter_sets["points"]
+    rays = np.zeros(len(points), dtype=np.int64)
+    for g in image_groups:
+        group = problem.residual_groups[g]
+        index = group.indices[group.parameter_sets.index("points")]
+        rays += np.bincount(index[group.active], minlength=len(points))
+    known = ~points.free
+    for group in problem.residual_groups:
+        if group.parameter_sets == ["points"]:
+            rows = np.flatnonzero(group.active)
+            np.logical_or.at(known, group.indices[0][rows], np.isfinite(group.sigma[rows]))
+    controlled = np.all(known, axis=1)
+    return candidates[(rays[candidates] < 2) & ~controlled[candidates]]
+
+
+def drop_points(problem: Problem, points) -> None:
+    """Take ``points`` (indices) out of the adjustment: every observation that reads them is switched
+    off and their coordinates are held (no longer unknowns).  The normal-equation structure must
+    be built anew afterwards (it copies the free masks)."""
+    points = np.asarray(points, dtype=np.int64)
+    for group in problem.residual_groups:
+        if "points" in group.parameter_sets:
+            group.active[np.isin(group.indices[group.parameter_sets.index("points")], points)] = False
+    problem.parameter_sets["points"].free[points] = False
+
+
 def data_snooping(problem: Problem, structure: NormalEquationStructure, summary, options: BundleOptions,
                   group_indices: list):
     """Baarda data snooping over the image-observation groups ``group_indices`` of a solved problem.
@@ -548,15 +586,19 @@ def data_snooping(problem: Problem, structure: NormalEquationStructure, summary,
     active observation of those groups; the one with the largest |w| above
     ``options.snooping_critical`` is switched off (``group.active``) and the problem re-solved,
     at most ``options.snooping_max_removed`` times.  Groups must carry ``labels`` with ``point``
-    and ``image``.
+    and ``image``.  A point left with fewer than two rays and without full control
+    (:func:`undetermined_points`) is dropped (:func:`drop_points`) instead of making the block
+    singular: the adjustment goes on without it, and it is returned with the reason.
 
     Returns
     -------
-    (summary, blunders)
-        The last solver summary and the removed observations as dicts ``point, image, w``.
+    (structure, summary, blunders, dropped)
+        The structure of the normal equations (built anew when points were dropped), the last
+        solver summary, the removed observations as dicts ``point, image, w``, and the dropped
+        points as dicts ``index`` (in the points set), ``point``, ``reason``.
     """
     quiet = SolverOptions(**{**options.solver.__dict__, "check_rank": False})
-    blunders = []
+    blunders, dropped = [], []
     while len(blunders) < options.snooping_max_removed:
         lin = Linearization(structure, summary.weights)
         q = cofactors(structure, lin, options.solver.linear_solver)
@@ -572,10 +614,20 @@ def data_snooping(problem: Problem, structure: NormalEquationStructure, summary,
             break
         group = problem.residual_groups[worst[0]]
         group.active[worst[1]] = False
-        blunders.append({"point": str(group.labels["point"][worst[1]]), "image": str(group.labels["image"][worst[1]]),
-                         "w": worst_value})
+        blunder = {"point": str(group.labels["point"][worst[1]]), "image": str(group.labels["image"][worst[1]]),
+                   "w": worst_value}
+        blunders.append(blunder)
+        point = group.indices[group.parameter_sets.index("points")][worst[1]]
+        lost = undetermined_points(problem, group_indices, [point])
+        if len(lost):
+            drop_points(problem, lost)
+            structure = NormalEquationStructure(problem)
+            dropped += [{"index": int(i), "point": blunder["point"],
+                         "reason": f"data snooping removed its observation in image {blunder['image']} "
+                                   f"(w = {worst_value:.2f}): fewer than two rays and no control coordinates "
+                                   "for X, Y and Z were left"} for i in lost]
         summary = solve(problem, quiet, structure)
-    return summary, blunders
+    return structure, summary, blunders, dropped
 
 
 def solve_and_snoop(problem: Problem, options: BundleOptions, image_groups: list):
@@ -583,25 +635,27 @@ def solve_and_snoop(problem: Problem, options: BundleOptions, image_groups: list
 
     The redundancy is checked first (a negative one is refused), then the problem is solved by
     Levenberg-Marquardt over its reduced normal equations; with ``options.snooping`` the worst
-    w-test observation is removed and the block re-solved until none exceeds the critical value.
+    w-test observation is removed and the block re-solved until none exceeds the critical value
+    (points that lose their last rays are dropped, :func:`data_snooping`).
 
     Returns
     -------
-    (structure, summary, blunders, redundancy, linearization, sigma0)
+    (structure, summary, blunders, redundancy, linearization, sigma0, dropped)
         sigma0 = sqrt(v^T P v / r), with the final robust weights if any; nan when r = 0.
+        ``dropped``: the points data snooping took out, as :func:`data_snooping` returns them.
     """
     redundancy = redundancy_of(problem)
     if redundancy < 0:
         raise NotSolvableError(f"too few observations: the redundancy would be {redundancy}")
     structure = NormalEquationStructure(problem)
     summary = solve(problem, options.solver, structure)
-    blunders = []
+    blunders, dropped = [], []
     if options.snooping:
-        summary, blunders = data_snooping(problem, structure, summary, options, image_groups)
+        structure, summary, blunders, dropped = data_snooping(problem, structure, summary, options, image_groups)
         redundancy = redundancy_of(problem)
     lin = Linearization(structure, summary.weights)
     sigma0 = float(np.sqrt(2.0 * lin.cost() / redundancy)) if redundancy > 0 else float("nan")
-    return structure, summary, blunders, redundancy, lin, sigma0
+    return structure, summary, blunders, redundancy, lin, sigma0, dropped
 
 
 def adjust_block(block: FrameBlock, options: BundleOptions | None = None, bundle: FrameBundle | None = None) -> BundleResult:
@@ -619,7 +673,7 @@ def adjust_block(block: FrameBlock, options: BundleOptions | None = None, bundle
     problem = bundle.problem
     group_index = [g.name for g in problem.residual_groups].index("image_points")
     image_group = problem.residual_groups[group_index]
-    structure, summary, blunders, redundancy, lin, sigma0 = solve_and_snoop(problem, options, [group_index])
+    structure, summary, blunders, redundancy, lin, sigma0, dropped = solve_and_snoop(problem, options, [group_index])
     want_covariance = options.covariance if options.covariance is not None else structure.n_reduced <= MAX_DENSE_REDUCED
 
     def reliability():
@@ -650,9 +704,13 @@ def adjust_block(block: FrameBlock, options: BundleOptions | None = None, bundle
         w = w_statistics(lin.raw_residuals[group_index], image_group.sigma, r)
     self_calibration = _analyse_self_calibration(
         bundle, structure, q if want_covariance else None, sigma0, redundancy)
-    # Zero sigmas of fixed coordinates are exact.
+    # Zero sigmas of fixed coordinates are exact; dropped points are not determined at all.
     eo_sigma = np.where(eo.free, eo_sigma, 0.0)
     points_sigma = np.where(pts.free, points_sigma, 0.0)
+    points_xyz = pts.values.copy()
+    lost = np.array([d["index"] for d in dropped], dtype=np.int64)
+    points_sigma[lost] = np.nan
+    points_xyz[lost] = np.nan
     interior_sigma = np.where(interior.free, interior_sigma, 0.0)
 
     # Residuals in pixels: v = adjusted - measured; col follows x, row runs against y.
@@ -669,6 +727,7 @@ def adjust_block(block: FrameBlock, options: BundleOptions | None = None, bundle
     gp_index = {str(p): k for k, p in enumerate(gp.ids)}
 
     def table(indices):
+        indices = np.setdiff1d(indices, lost)
         if len(indices) == 0:
             return None
         reference = gp.xyz[[gp_index[str(p)] for p in bundle.point_ids[indices]]]
@@ -691,7 +750,7 @@ def adjust_block(block: FrameBlock, options: BundleOptions | None = None, bundle
         eo_sigma=eo_sigma,
         interior=interior.values.copy(),
         interior_sigma=interior_sigma,
-        points_xyz=pts.values.copy(),
+        points_xyz=points_xyz,
         points_sigma=points_sigma,
         residuals_px=residuals_px,
         observation_active=active,
@@ -704,6 +763,7 @@ def adjust_block(block: FrameBlock, options: BundleOptions | None = None, bundle
         robust_weights=weights,
         snooping=options.snooping,
         self_calibration=self_calibration,
+        dropped_points=[{"point": d["point"], "reason": d["reason"]} for d in dropped],
     )
 
 

@@ -469,6 +469,8 @@ class LinescanResult:
     focal_length: dict = field(default_factory=dict)
     #: Per sensor with self-calibration: :func:`frame.self_calibration.analysis.self_calibration_analysis`.
     self_calibration: list = field(default_factory=list)
+    #: Points data snooping took out (dicts ``point``, ``reason``); nan in ``points_xyz``, ``points_sigma``.
+    dropped_points: list = field(default_factory=list)
 
     def calibrated_sensors(self) -> dict:
         """{sensor id: LineSensor} with the adjusted focal length and line calibrations (for project/localize)."""
@@ -540,7 +542,7 @@ def adjust_linescan_block(block, options: BundleOptions | None = None, bundle: L
     line_index = names.index(LINE_GROUP)
     frame_index = names.index(FRAME_GROUP) if FRAME_GROUP in names else None
     image_groups = [line_index] + ([frame_index] if frame_index is not None else [])
-    structure, summary, blunders, redundancy, lin, sigma0 = solve_and_snoop(problem, options, image_groups)
+    structure, summary, blunders, redundancy, lin, sigma0, dropped = solve_and_snoop(problem, options, image_groups)
     # The along-track sigmas were converted to mm with the image motion at the approximate
     # points; convert again at the adjusted points and, where that changes them, re-solve, so that
     # the result does not depend on the starting values.
@@ -553,8 +555,9 @@ def adjust_linescan_block(block, options: BundleOptions | None = None, bundle: L
         line_group.sigma[:, 0] = sigma_x
         obs["rate_mm_per_row"] = rate
         first = summary
-        structure, summary, more, redundancy, lin, sigma0 = solve_and_snoop(problem, options, image_groups)
+        structure, summary, more, redundancy, lin, sigma0, more_dropped = solve_and_snoop(problem, options, image_groups)
         blunders = blunders + more
+        dropped = dropped + more_dropped
         summary = dataclasses.replace(
             summary, iterations=first.iterations + summary.iterations, initial_cost=first.initial_cost,
             cost_history=list(first.cost_history) + list(summary.cost_history),
@@ -572,6 +575,10 @@ def adjust_linescan_block(block, options: BundleOptions | None = None, bundle: L
         r = redundancy_numbers(structure, lin, q, line_index)
         w = w_statistics(lin.raw_residuals[line_index], line_group.sigma, r)
     points_sigma = np.where(pts.free, points_sigma, 0.0)
+    points_xyz = pts.values.copy()
+    lost = np.array([d["index"] for d in dropped], dtype=np.int64)
+    points_sigma[lost] = np.nan  # dropped by data snooping: not determined at all
+    points_xyz[lost] = np.nan
 
     # Residuals in pixels: v_col from y; v_row = -v_x / (dx/drow).
     raw = lin.raw_residuals[line_index]
@@ -611,6 +618,7 @@ def adjust_linescan_block(block, options: BundleOptions | None = None, bundle: L
     gp_index = {str(p): k for k, p in enumerate(gp.ids)}
 
     def table(indices):
+        indices = np.setdiff1d(indices, lost)
         if len(indices) == 0:
             return None
         reference = gp.xyz[[gp_index[str(p)] for p in bundle.point_ids[indices]]]
@@ -620,13 +628,14 @@ def adjust_linescan_block(block, options: BundleOptions | None = None, bundle: L
     result = LinescanResult(
         bundle=bundle, summary=summary, converged=summary.converged, iterations=summary.iterations,
         seconds=time.perf_counter() - started, sigma0=sigma0, redundancy=int(redundancy),
-        points_xyz=pts.values.copy(), points_sigma=points_sigma, residuals_px=residuals_px,
+        points_xyz=points_xyz, points_sigma=points_sigma, residuals_px=residuals_px,
         frame_residuals_px=frame_px, observation_active=active, w=w, redundancy_numbers=r, blunders=blunders,
         control=table(bundle.control_index), check=table(bundle.check_index), image_residuals=image_residuals,
         trajectories=trajectories, boresight_rad=boresight, boresight_sigma_rad=boresight_sigma,
         snooping=options.snooping,
         robust_weights=summary.weights[line_index] if summary.weights is not None else None,
-        line_calibration=line_calibration, focal_length=focal_length, self_calibration=analysis)
+        line_calibration=line_calibration, focal_length=focal_length, self_calibration=analysis,
+        dropped_points=[{"point": d["point"], "reason": d["reason"]} for d in dropped])
     if frame_index is not None:
         eo = problem.parameter_sets["eo"]
         result.eo_position, result.eo_opk_rad = PoseOPK.to_opk(eo.values)

@@ -28,7 +28,10 @@ from .outputs import (
     _number,
     _self_calibration_json,
     _toml_number,
+    adjusted_point_rows,
     blunders_text,
+    excluded_points,
+    excluded_points_text,
     ground_differences_text,
     self_calibration_text,
     summary_text,
@@ -84,7 +87,7 @@ def linescan_report_dict(result) -> dict:
         "seconds": _number(result.seconds, 3),
         "sigma0": _number(result.sigma0, 4),
         "redundancy": int(result.redundancy),
-        "counts": {"images": int(n_images), "points": int(len(b.point_ids)),
+        "counts": {"images": int(n_images), "points": int(len(b.point_ids) - len(result.dropped_points)),
                    "image_observations": int(sum(int(g.active.sum()) for g in _image_groups(result))),
                    "control_points": int(len(b.control_index)), "check_points": int(len(b.check_index))},
         "image_residuals": {k: _number(v, 4) for k, v in result.image_residuals.items()},
@@ -92,6 +95,7 @@ def linescan_report_dict(result) -> dict:
         "check": _table(result.check),
         "blunders": [{"point": x["point"], "image": x["image"], "w": _number(x["w"], 2)} for x in blunder_list(result)],
         **({"self_calibration": _self_calibration_json(result)} if result.self_calibration else {}),
+        **({"excluded_points": excluded_points(result)} if excluded_points(result) else {}),
     }
 
 
@@ -127,9 +131,10 @@ def images_csv(result) -> str:
 
 def points_csv(result) -> str:
     b = result.bundle
-    xyz = points_to_user(b.block, result.points_xyz)
+    rows = adjusted_point_rows(result)
+    xyz = points_to_user(b.block, result.points_xyz[rows])
     xy = coordinate_format(b.block)
-    cols = [list(b.point_ids), *xyz.T.tolist(), *result.points_sigma.T.tolist(), list(b.point_role)]
+    cols = [list(b.point_ids[rows]), *xyz.T.tolist(), *result.points_sigma[rows].T.tolist(), list(b.point_role[rows])]
     return _csv(["point", "x", "y", "z", "sigma_x", "sigma_y", "sigma_z", "role"], cols,
                 ["s", xy, xy] + ["%.4f"] * 4 + ["s"])
 
@@ -203,6 +208,7 @@ def report_text(result, report) -> str:
     out.write(f"Block adjustment: {b.block.name}\n")
     out.write(f"  trajectory model: {' '.join(str(k) for k in model.key)} ({len(b.block.strips)} strips)\n")
     out.write(summary_text(result.summary, report))
+    out.write(excluded_points_text(result))
     out.write(ground_differences_text(report))
     if result.boresight_rad is not None:
         out.write("\n  Boresight misalignment (deg, omega phi kappa)\n")

@@ -48,7 +48,7 @@ def report_dict(result: BundleResult) -> dict:
         "redundancy": int(result.redundancy),
         "counts": {
             "images": int(len(block.images)),
-            "points": int(len(bundle.point_ids)),
+            "points": int(len(bundle.point_ids) - len(result.dropped_points)),
             "image_observations": int(np.sum(result.observation_active)),
             "control_points": int(len(bundle.control_index)),
             "check_points": int(len(bundle.check_index)),
@@ -60,7 +60,38 @@ def report_dict(result: BundleResult) -> dict:
             {"point": b["point"], "image": b["image"], "w": _number(b["w"], 2)} for b in blunder_list(result)
         ],
         **({"self_calibration": _self_calibration_json(result)} if result.self_calibration else {}),
+        **({"excluded_points": excluded_points(result)} if excluded_points(result) else {}),
     }
+
+
+#: Why a point of the input is not in the adjustment (:func:`frame.bundle.build_bundle`).
+IGNORED_REASON = "seen in fewer than two images and without control coordinates for X, Y and Z"
+
+
+def excluded_points(result) -> list:
+    """Every point left out of the adjustment, as dicts ``point``, ``reason``: the points of the
+    input that could not be used, then those data snooping dropped (extension key
+    ``excluded_points`` of report.json, present when there are any)."""
+    return ([{"point": str(p), "reason": IGNORED_REASON} for p in result.bundle.ignored_points]
+            + [dict(d) for d in getattr(result, "dropped_points", [])])
+
+
+def excluded_points_text(result) -> str:
+    """The points left out of the adjustment and why (report.txt), at most 20 listed."""
+    excluded = excluded_points(result)
+    if not excluded:
+        return ""
+    lines = [f"  excluded from the adjustment: {len(excluded)} point(s)"]
+    lines += [f"    {item['point']}: {item['reason']}" for item in excluded[:20]]
+    if len(excluded) > 20:
+        lines.append(f"    ... and {len(excluded) - 20} more (report.json, key excluded_points)")
+    return "\n".join(lines) + "\n"
+
+
+def adjusted_point_rows(result) -> np.ndarray:
+    """Indices of the points with adjusted coordinates (those data snooping dropped are left out)."""
+    dropped = {d["point"] for d in getattr(result, "dropped_points", [])}
+    return np.array([i for i, p in enumerate(result.bundle.point_ids) if str(p) not in dropped], dtype=np.int64)
 
 
 def _self_calibration_json(result: BundleResult) -> list:
@@ -134,8 +165,9 @@ def images_csv(result: BundleResult) -> str:
 
 def points_csv(result: BundleResult) -> str:
     b = result.bundle
-    xyz = points_to_user(b.block, result.points_xyz)
-    cols = [list(b.point_ids), *xyz.T.tolist(), *result.points_sigma.T.tolist(), list(b.point_role)]
+    rows = adjusted_point_rows(result)
+    xyz = points_to_user(b.block, result.points_xyz[rows])
+    cols = [list(b.point_ids[rows]), *xyz.T.tolist(), *result.points_sigma[rows].T.tolist(), list(b.point_role[rows])]
     xy = coordinate_format(b.block)
     return _csv(["point", "x", "y", "z", "sigma_x", "sigma_y", "sigma_z", "role"], cols,
                 ["s", xy, xy] + ["%.4f"] * 4 + ["s"])
@@ -248,9 +280,7 @@ def report_text(result: BundleResult, report: dict) -> str:
     b = result.bundle
     out.write(f"Block adjustment: {b.block.name}\n")
     out.write(summary_text(result.summary, report))
-    if b.ignored_points:
-        out.write(f"  ignored (seen in one image only, no coordinates): {len(b.ignored_points)} point(s): "
-                  f"{', '.join(b.ignored_points[:10])}{' ...' if len(b.ignored_points) > 10 else ''}\n")
+    out.write(excluded_points_text(result))
     out.write(ground_differences_text(report))
     out.write("\n  Interior orientation (mm)\n")
     for i, camera_id in enumerate(b.camera_ids):

@@ -209,3 +209,34 @@ def test_a_block_whose_observations_all_drop_out_exits_3_naming_what_is_missing(
     assert "no image observation can be used" in err and "image_points.csv" in err
     assert "seen in at least two images" in err and "Traceback" not in err
     assert not (project / "out").exists()
+
+
+def test_snooping_drops_a_point_that_loses_its_last_rays_and_the_adjustment_goes_on(tmp_path, capsys):
+    """Issue 11, item 13: snooping took the last-but-one ray of a tie point and the run exited 3."""
+    folder = tmp_path / "s"
+    assert main(["simulate", "frame", "--out", str(folder), "--blunders", "5", "--seed", "7"]) == 0
+    toml = folder / "project.toml"
+    assert "snooping = false" in toml.read_text()
+    toml.write_text(toml.read_text().replace("snooping = false", "snooping = true"))
+    assert main(["adjust", str(folder)]) == 0
+    printed = capsys.readouterr().out
+    report = json.loads((folder / "out" / "report.json").read_text())
+    excluded = report["excluded_points"]
+    assert excluded, "the reproduction of the issue drops at least one point"
+    removed = {(b["point"], b["image"]) for b in report["blunders"]}
+    injected = np.genfromtxt(folder / "truth" / "blunders.csv", delimiter=",", names=True, dtype=None, encoding=None)
+    assert {(str(p), str(i)) for p, i in zip(injected["point"], injected["image"])} <= removed
+    points = (folder / "out" / "points.csv").read_text()
+    residuals = [line.split(",") for line in (folder / "out" / "residuals.csv").read_text().splitlines()[1:]]
+    observed = {}
+    for row in (line.split(",") for line in (folder / "image_points.csv").read_text().splitlines()[1:]):
+        observed[row[0]] = observed.get(row[0], 0) + 1
+    for item in excluded:
+        assert "data snooping removed its observation" in item["reason"]
+        assert item["point"] in {p for p, _ in removed}
+        assert f"\n{item['point']}," not in points  # no coordinates claimed for it
+        rows = [r for r in residuals if r[0] == item["point"]]
+        assert len(rows) == observed[item["point"]] and all(r[2] == "" and r[3] == "" for r in rows)
+        assert f"{item['point']}: data snooping removed" in printed
+    assert report["counts"]["points"] == len(points.splitlines()) - 1
+    assert report["counts"]["image_observations"] == sum(1 for r in residuals if r[2] != "")

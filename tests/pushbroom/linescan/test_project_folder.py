@@ -313,3 +313,25 @@ def test_a_strip_block_whose_observations_all_drop_out_exits_3(folder, tmp_path,
     err = capsys.readouterr().err
     assert "no image observation can be used" in err and "line images" in err
     assert not (p / "out").exists()
+
+
+def test_snooping_drops_a_strip_point_that_loses_its_last_rays(folder, tmp_path, capsys):
+    """Issue 11, item 13 for line images: a tie point of two rays, one of them 20 px off."""
+    p = _copy(folder, tmp_path)
+    _edit(p / "project.toml", "snooping = false", "snooping = true")
+    lines = (p / "image_points.csv").read_text().splitlines()
+    tie = next(r.split(",")[0] for r in lines[1:] if r.split(",")[0] not in (p / "ground_points.csv").read_text())
+    rows = [i for i, r in enumerate(lines) if r.split(",")[0] == tie]
+    assert len(rows) >= 2
+    blunder = lines[rows[0]].split(",")
+    blunder[2] = f"{float(blunder[2]) + 20.0:.4f}"
+    lines[rows[0]] = ",".join(blunder)
+    kept = [r for i, r in enumerate(lines) if i not in rows[2:]]  # two rays left, one of them wrong
+    (p / "image_points.csv").write_text("\n".join(kept) + "\n")
+    assert main(["adjust", str(p)]) == 0
+    report = json.loads((p / "out" / "report.json").read_text())
+    assert [item["point"] for item in report["excluded_points"]] == [tie]
+    assert "data snooping removed its observation" in report["excluded_points"][0]["reason"]
+    assert tie in {b["point"] for b in report["blunders"]}
+    assert f"\n{tie}," not in (p / "out" / "points.csv").read_text()
+    assert f"{tie}: data snooping removed" in capsys.readouterr().out
