@@ -2,9 +2,9 @@
 
 Subcommands (RPC files in any format :func:`pushbroom.rpc.read_rpc` reads):
 
-- ``project RPC POINTS.csv``: columns ``lon,lat,h`` (+ optional ``point``) -> ``point,col,row``;
+- ``project RPC POINTS.csv``: columns ``lon,lat,h`` (+ optional ``point``) -> ``point,col,row,status``;
 - ``localize RPC POINTS.csv``: columns ``col,row,h`` (+ optional ``point``) ->
-  ``point,lon,lat,converged``;
+  ``point,lon,lat,status``;
 - ``refine RPC CONTROL.csv OUT``: columns ``lon,lat,h,col,row`` (+ optional ``point``,
   ``sigma`` px), ``--model shift|shift_drift|affine``; writes the refined RPC00B to OUT;
 - ``convert RPC OUT``: writes the model to OUT.
@@ -12,6 +12,10 @@ Subcommands (RPC files in any format :func:`pushbroom.rpc.read_rpc` reads):
 OUT by its extension: ``.tif``/``.tiff`` a GeoTIFF (updated in place when it exists), ``.rpb``
 an RPB file, ``.json`` GDAL RPC metadata as JSON.  Pixel coordinates are those of docs/project-format.md
 ((0, 0) = centre of the top-left pixel); results go to stdout as CSV, or to ``--out``.
+
+``status`` is ``ok``, ``outside_domain`` (the point lies far outside the model's normalised
+domain, :data:`pushbroom.rpc.model.DOMAIN_LIMIT`), ``not_finite`` (the projection is not a finite
+number) or ``not_converged`` (localize); the numbers of such rows are empty (docs/rpc.md).
 """
 
 from __future__ import annotations
@@ -27,10 +31,19 @@ from frame.errors import InputError
 __all__ = ["register"]
 
 
+def _cell(value) -> str:
+    """Text as it is; a number with 17 significant digits, empty when it is not finite (the
+    status column says why)."""
+    if isinstance(value, str):
+        return value
+    value = float(value)
+    return repr(value) if np.isfinite(value) else ""
+
+
 def _write_csv(header, columns, out):
     lines = [",".join(header)]
     for row in zip(*columns):
-        lines.append(",".join(v if isinstance(v, str) else repr(float(v)) for v in row))
+        lines.append(",".join(_cell(v) for v in row))
     text = "\n".join(lines) + "\n"
     if out:
         from ..project.atomic import write_files_atomically
@@ -69,8 +82,9 @@ def _project(args) -> int:
 
     rpc = read_rpc(args.rpc)
     table, ids = _table(args.points, ("lon", "lat", "h"))
-    col, row = rpc.project(table.numbers("lon"), table.numbers("lat"), table.numbers("h"))
-    _write_csv(("point", "col", "row"), (ids, col, row), args.out)
+    col, row, status = rpc.project_status(table.numbers("lon"), table.numbers("lat"), table.numbers("h"))
+    _write_csv(("point", "col", "row", "status"), (ids, col, row, _status_names(status)), args.out)
+    _report_failures("project", status)
     return 0
 
 
@@ -79,12 +93,27 @@ def _localize(args) -> int:
 
     rpc = read_rpc(args.rpc)
     table, ids = _table(args.points, ("col", "row", "h"))
-    lon, lat, converged = rpc.localize(table.numbers("col"), table.numbers("row"), table.numbers("h"))
-    _write_csv(("point", "lon", "lat", "converged"), (ids, lon, lat, np.where(converged, "true", "false")), args.out)
-    failed = int((~converged).sum())
-    if failed:
-        print(f"pushbroom rpc localize: {failed} point(s) did not converge (lon, lat empty as nan)", file=sys.stderr)
-    return 0 if failed == 0 else 1
+    lon, lat, status = rpc.localize_status(table.numbers("col"), table.numbers("row"), table.numbers("h"))
+    _write_csv(("point", "lon", "lat", "status"), (ids, lon, lat, _status_names(status)), args.out)
+    return 0 if _report_failures("localize", status) == 0 else 1
+
+
+def _status_names(status) -> list:
+    from ..rpc.model import STATUS_NAMES
+
+    return [STATUS_NAMES[int(s)] for s in status]
+
+
+def _report_failures(verb: str, status) -> int:
+    """Say on stderr how many points have which failure status; returns their number."""
+    from ..rpc.model import STATUS_NAMES, STATUS_OK
+
+    codes, counts = np.unique(np.asarray(status)[np.asarray(status) != STATUS_OK], return_counts=True)
+    if len(codes):
+        parts = ", ".join(f"{n} {STATUS_NAMES[int(c)]}" for c, n in zip(codes, counts))
+        print(f"pushbroom rpc {verb}: {int(counts.sum())} point(s) without a result ({parts}); their numbers are "
+              "empty, the status column says why", file=sys.stderr)
+    return int(counts.sum())
 
 
 def _refine(args) -> int:
@@ -124,13 +153,13 @@ def register(commands, simulate_kinds) -> None:
     parser = commands.add_parser("rpc", help="RPC00B models: project, localize, refine, convert")
     sub = parser.add_subparsers(dest="rpc_command", required=True)
 
-    p = sub.add_parser("project", help="ground (lon, lat, h) to image (col, row)")
+    p = sub.add_parser("project", help="ground (lon, lat, h) to image (col, row) with a status per point")
     p.add_argument("rpc", help="RPC file (GeoTIFF, _rpc.txt, RPB, DIMAP, DigitalGlobe XML, ...)")
     p.add_argument("points", help="CSV with lon,lat,h (degrees, metres) and optional point")
     p.add_argument("--out", help="CSV to write (default stdout)")
     p.set_defaults(func=lambda a: run_guarded(lambda: _project(a)))
 
-    p = sub.add_parser("localize", help="image (col, row) and height h to ground (lon, lat)")
+    p = sub.add_parser("localize", help="image (col, row) and height h to ground (lon, lat) with a status per point")
     p.add_argument("rpc")
     p.add_argument("points", help="CSV with col,row,h and optional point")
     p.add_argument("--out", help="CSV to write (default stdout)")

@@ -28,12 +28,44 @@ from typing import NamedTuple
 
 import numpy as np
 
-from frame.errors import InputError
+from frame.errors import InputError, ProjectFormatError
 
-__all__ = ["RPC", "Localization", "monomials", "monomial_derivatives", "polynomial", "polynomial_gradient", "GDAL_PIXEL_SHIFT"]
+__all__ = ["RPC", "Localization", "monomials", "monomial_derivatives", "polynomial", "polynomial_gradient", "GDAL_PIXEL_SHIFT",
+           "COEFFICIENT_LIMIT", "OFFSET_LIMITS", "SCALE_LIMITS", "DOMAIN_LIMIT", "STATUS_NAMES", "STATUS_OK",
+           "STATUS_OUTSIDE_DOMAIN", "STATUS_NOT_FINITE", "STATUS_NOT_CONVERGED"]
 
 #: GDAL pixel/line minus RPC00B (= docs/project-format.md) col/row, for the same coefficients.
 GDAL_PIXEL_SHIFT = 0.5
+
+#: Largest |coefficient| accepted.  NITF RPC00B stores a coefficient as +-d.dddddd E+-d, so a
+#: real model stays below 1e10; larger values only come from corrupt files and overflow the cubic.
+COEFFICIENT_LIMIT = 1e10
+#: Largest |offset| accepted, per offset (pixels, degrees, metres): image sizes of any sensor,
+#: longitudes of either convention (-180..180 or 0..360), heights of the Earth's surface.
+OFFSET_LIMITS = {"line_off": 1e8, "samp_off": 1e8, "lat_off": 90.0, "lon_off": 360.0, "height_off": 1e5}
+#: (smallest, largest) |scale| accepted (pixels, degrees, metres).  Below the smallest a scale is
+#: zero in effect (1e-3 px, 1e-8 deg = 1 mm, 1e-3 m) and its normalisation overflows; above the
+#: largest it is not an image or a place on the Earth.
+SCALE_LIMITS = {"line_scale": (1e-3, 1e8), "samp_scale": (1e-3, 1e8), "lat_scale": (1e-8, 90.0),
+                "lon_scale": (1e-8, 360.0), "height_scale": (1e-3, 1e5)}
+#: |L|, |P|, |H| beyond which a ground point lies far outside the model's normalised domain
+#: [-1, 1]^3: the cubic has no meaning left there (ten times its half-extent).
+DOMAIN_LIMIT = 10.0
+
+#: Per-point status of :meth:`RPC.project_status` and :meth:`RPC.localize_status`.
+STATUS_OK, STATUS_OUTSIDE_DOMAIN, STATUS_NOT_FINITE, STATUS_NOT_CONVERGED = 0, 1, 2, 3
+#: Their names in CSV output (docs/rpc.md, "Status").
+STATUS_NAMES = {STATUS_OK: "ok", STATUS_OUTSIDE_DOMAIN: "outside_domain", STATUS_NOT_FINITE: "not_finite",
+                STATUS_NOT_CONVERGED: "not_converged"}
+
+#: The keys of the RPC files (GDAL's RPC metadata domain) for the attributes, for messages.
+_GDAL_KEYS = {
+    "line_num": "LINE_NUM_COEFF", "line_den": "LINE_DEN_COEFF", "samp_num": "SAMP_NUM_COEFF",
+    "samp_den": "SAMP_DEN_COEFF", "line_off": "LINE_OFF", "samp_off": "SAMP_OFF", "lat_off": "LAT_OFF",
+    "lon_off": "LONG_OFF", "height_off": "HEIGHT_OFF", "line_scale": "LINE_SCALE", "samp_scale": "SAMP_SCALE",
+    "lat_scale": "LAT_SCALE", "lon_scale": "LONG_SCALE", "height_scale": "HEIGHT_SCALE",
+    "err_bias": "ERR_BIAS", "err_rand": "ERR_RAND", "width": "width", "height": "height",
+}  # fmt: skip
 
 _COEFFICIENT_NAMES = ("line_num", "line_den", "samp_num", "samp_den")
 _SCALAR_NAMES = (
@@ -95,13 +127,56 @@ class Localization(NamedTuple):
     converged: np.ndarray
 
 
-def _as_coefficients(name, value):
-    array = np.asarray(value, dtype=float)
+def _refuse(name, message, source):
+    """The error of an invalid value: naming the file and its key when the model was read from one."""
+    key = _GDAL_KEYS.get(name, name.upper())
+    if source is not None:
+        return ProjectFormatError(message, path=source, column=key)
+    return InputError(f"RPC {name} ({key}): {message}")
+
+
+def _as_coefficients(name, value, source):
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise _refuse(name, f"expected 20 numbers, found {value!r}", source) from None
     if array.shape != (20,):
-        raise InputError(f"RPC {name}: expected 20 coefficients, found shape {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise InputError(f"RPC {name}: every coefficient must be finite, found {array.tolist()}")
+        raise _refuse(name, f"expected 20 coefficients, found shape {array.shape}", source)
+    bad = np.flatnonzero(~(np.abs(array) <= COEFFICIENT_LIMIT))
+    if len(bad):
+        raise _refuse(name, f"every coefficient must be a finite number of magnitude at most {COEFFICIENT_LIMIT:g}, "
+                            f"found {float(array[bad[0]])!r} (coefficient {bad[0] + 1})", source)
     return array
+
+
+def _as_scalar(name, value, source):
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise _refuse(name, f"expected a number, found {value!r}", source) from None
+    if name in OFFSET_LIMITS:
+        limit = OFFSET_LIMITS[name]
+        if not abs(value) <= limit:
+            raise _refuse(name, f"expected a finite offset with |offset| <= {limit:g}, found {value!r}", source)
+    else:
+        low, high = SCALE_LIMITS[name]
+        if not low <= abs(value) <= high:
+            raise _refuse(name, f"expected a scale with {low:g} <= |scale| <= {high:g} (zero, subnormal and "
+                                f"absurd scales break the normalisation), found {value!r}", source)
+    return value
+
+
+def _check_denominator(name, coefficients, source):
+    """Refuse a denominator that vanishes identically (all 20 coefficients 0: no finite projection).
+
+    The monomials are linearly independent, so that is the only way a cubic vanishes everywhere;
+    a denominator that merely crosses zero somewhere (a fitted model that cannot follow its
+    sensor) is a model with a pole, whose projections there are flagged ``not_finite`` or
+    ``outside_domain`` by :meth:`RPC.project_status`.
+    """
+    if not np.any(coefficients):
+        raise _refuse(name, "the denominator is identically zero (all 20 coefficients are 0): the model has "
+                            "no finite projection anywhere", source)
 
 
 @dataclass(frozen=True, eq=False)
@@ -147,24 +222,33 @@ class RPC:
     source: str | None = field(default=None, compare=False)
 
     def __post_init__(self):
+        # One validation for every reader and the API (docs/rpc.md, "Valid models"): finite
+        # coefficients, offsets and scales in the stated ranges, denominators that do not vanish.
         for name in _COEFFICIENT_NAMES:
-            array = _as_coefficients(name, getattr(self, name))
+            array = _as_coefficients(name, getattr(self, name), self.source)
             array.setflags(write=False)
             object.__setattr__(self, name, array)
+        for name in ("line_den", "samp_den"):
+            _check_denominator(name, getattr(self, name), self.source)
         for name in _SCALAR_NAMES:
-            value = getattr(self, name)
-            try:
-                value = float(value)
-            except (TypeError, ValueError):
-                raise InputError(f"RPC {name}: expected a number, found {value!r}") from None
-            if not np.isfinite(value):
-                raise InputError(f"RPC {name}: expected a finite number, found {value!r}")
-            if name.endswith("_scale") and value == 0.0:
-                raise InputError(f"RPC {name}: a scale must be non-zero, found 0")
-            object.__setattr__(self, name, value)
+            object.__setattr__(self, name, _as_scalar(name, getattr(self, name), self.source))
         for name in ("err_bias", "err_rand"):
             value = getattr(self, name)
-            object.__setattr__(self, name, float("nan") if value is None else float(value))
+            try:
+                value = float("nan") if value is None else float(value)
+            except (TypeError, ValueError):
+                raise _refuse(name, f"expected a number (metres), found {value!r}", self.source) from None
+            # Unknown (RPC00B writes -1) and non-finite estimates are both "not stated".
+            object.__setattr__(self, name, value if np.isfinite(value) and value >= 0 else float("nan"))
+        for name in ("width", "height"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer, float, np.floating)) \
+                    or not (np.isfinite(value) and value == int(value) and 1 <= value <= OFFSET_LIMITS["line_off"]):
+                raise _refuse(name, f"expected the image {name} as a positive whole number of pixels, found {value!r}",
+                              self.source)
+            object.__setattr__(self, name, int(value))
 
     # -- construction ---------------------------------------------------------------------------
     @classmethod
@@ -293,7 +377,7 @@ class RPC:
         the solution of the affine approximation of the model about the centre of its ground
         domain at height ``h``.  A point converges when the image residual falls below
         ``tolerance_px`` within ``max_iterations``; points that diverge, leave the model's
-        domain (|L|, |P| > 10, where the cubic has no meaning left) or meet a singular
+        domain (|L|, |P| > :data:`DOMAIN_LIMIT` = 10, where the cubic has no meaning left) or meet a singular
         Jacobian are reported with ``converged = False`` and NaN coordinates.
 
         Parameters
@@ -341,8 +425,8 @@ class RPC:
                 d_lat = -(-jacobian[:, 1, 0] * residual[:, 0] + jacobian[:, 0, 0] * residual[:, 1]) / det
             lon[index] += np.where(ok, d_lon, 0.0)
             lat[index] += np.where(ok, d_lat, 0.0)
-            inside = (np.abs((lon[index] - self.lon_off) / self.lon_scale) < 10) & (
-                np.abs((lat[index] - self.lat_off) / self.lat_scale) < 10
+            inside = (np.abs((lon[index] - self.lon_off) / self.lon_scale) < DOMAIN_LIMIT) & (
+                np.abs((lat[index] - self.lat_off) / self.lat_scale) < DOMAIN_LIMIT
             )
             active[index[~(ok & inside)]] = False
         lon = np.where(converged, lon, np.nan).reshape(shape)
@@ -351,6 +435,48 @@ class RPC:
         if scalar:
             return Localization(float(lon), float(lat), bool(converged))
         return Localization(lon, lat, converged)
+
+    def project_status(self, lon, lat, h):
+        """:meth:`project` with a per-point status (:data:`STATUS_NAMES`); NaN where it is not ok.
+
+        ``outside_domain`` where |L|, |P| or |H| exceeds :data:`DOMAIN_LIMIT` (the point is far
+        outside the ground the model was made for), ``not_finite`` where the projection is not a
+        finite number (a vanishing denominator, an overflow), else ``ok``.
+
+        Returns
+        -------
+        col, row : ndarray of float, the broadcast shape
+        status : ndarray of int, the same shape
+        """
+        lon, lat, h = _float_arrays(lon=lon, lat=lat, h=h)
+        with np.errstate(over="ignore", invalid="ignore"):
+            normalised = np.stack(self.normalize(lon, lat, h))
+        inside = np.all(np.abs(normalised) <= DOMAIN_LIMIT, axis=0)
+        col, row = (np.asarray(v, dtype=float) for v in self.project(lon, lat, h))
+        finite = np.isfinite(col) & np.isfinite(row)
+        status = np.where(~inside, STATUS_OUTSIDE_DOMAIN, np.where(finite, STATUS_OK, STATUS_NOT_FINITE))
+        ok = status == STATUS_OK
+        return np.where(ok, col, np.nan), np.where(ok, row, np.nan), status
+
+    def localize_status(self, col, row, h, **options):
+        """:meth:`localize` with a per-point status (:data:`STATUS_NAMES`); NaN where it is not ok.
+
+        ``outside_domain`` where the height is beyond :data:`DOMAIN_LIMIT` in H, ``not_converged``
+        where Newton's method did not reach the tolerance inside the domain, else ``ok``.
+        ``options`` are those of :meth:`localize`.
+
+        Returns
+        -------
+        lon, lat : ndarray of float, the broadcast shape
+        status : ndarray of int, the same shape
+        """
+        col, row, h = _float_arrays(col=col, row=row, h=h)
+        with np.errstate(over="ignore", invalid="ignore"):
+            inside = np.abs((h - self.height_off) / self.height_scale) <= DOMAIN_LIMIT
+        lon, lat, converged = self.localize(col, row, np.where(inside, h, self.height_off), **options)
+        status = np.where(~inside, STATUS_OUTSIDE_DOMAIN, np.where(converged, STATUS_OK, STATUS_NOT_CONVERGED))
+        ok = status == STATUS_OK
+        return np.where(ok, lon, np.nan), np.where(ok, lat, np.nan), status
 
     def _affine_start(self, col, row, h):
         """Solve the model's affine approximation about (lon_off, lat_off, h) for (lon, lat).

@@ -127,7 +127,7 @@ def _number(value, key, source, line=None):
             return float(text)
         return float(value)
     except (TypeError, ValueError, IndexError):
-        raise ProjectFormatError(f"{key}: expected a number, found {value!r}", path=source, line=line, column=key) from None
+        raise ProjectFormatError(f"expected a number, found {value!r}", path=source, line=line, column=key) from None
 
 
 def _coefficients(value, key, source, line=None):
@@ -135,9 +135,9 @@ def _coefficients(value, key, source, line=None):
     try:
         array = np.array([float(v) for v in items])
     except (TypeError, ValueError):
-        raise ProjectFormatError(f"{key}: expected 20 numbers, found {value!r}", path=source, line=line, column=key) from None
+        raise ProjectFormatError(f"expected 20 numbers, found {value!r}", path=source, line=line, column=key) from None
     if array.shape != (20,):
-        raise ProjectFormatError(f"{key}: expected 20 numbers, found {array.size}", path=source, line=line, column=key)
+        raise ProjectFormatError(f"expected 20 numbers, found {array.size}", path=source, line=line, column=key)
     return array
 
 
@@ -155,12 +155,14 @@ def read_gdal_raster(path) -> RPC:
             # Only the RPC is wanted here; a raster without one gets a clear error below.
             warnings.simplefilter("ignore", NotGeoreferencedWarning)
             with rasterio.open(path) as dataset:
-                rpcs, width, height = dataset.rpcs, dataset.width, dataset.height
+                # GDAL's RPC metadata domain as text, checked here key by key: rasterio's own
+                # parsing (dataset.rpcs) fails with a bare ValueError on a value that is not a number.
+                metadata, width, height = dataset.tags(ns="RPC"), dataset.width, dataset.height
     except RasterioIOError as exc:
         raise InputError(f"{path}: GDAL cannot open this raster: {exc}") from None
-    if rpcs is None:
+    if not metadata:
         raise InputError(f"{path}: the raster carries no RPC (no RPC tags, RPB or _RPC.TXT found by GDAL)")
-    return rpc_from_mapping(rpcs.to_gdal(), source=path, width=width, height=height)
+    return rpc_from_mapping(metadata, source=path, width=width, height=height)
 
 
 # -- text formats --------------------------------------------------------------------------------
@@ -288,7 +290,7 @@ def read_dimap(path, root=None) -> RPC:
     width = height = None
     domain = validity.find("Direct_Model_Validity_Domain")
     if domain is not None and domain.find("LAST_COL") is not None and domain.find("LAST_ROW") is not None:
-        width, height = int(float(domain.find("LAST_COL").text)), int(float(domain.find("LAST_ROW").text))
+        width, height = (_number(domain.find(tag).text, tag, path) for tag in ("LAST_COL", "LAST_ROW"))
     # The first pixel is (1, 1) in DIMAP: pixel (1, 1) is our (0, 0).
     return rpc.replace(line_off=rpc.line_off - 1.0, samp_off=rpc.samp_off - 1.0, width=width, height=height)
 
@@ -310,5 +312,5 @@ def read_digitalglobe_xml(path, root=None) -> RPC:
     width = height = None
     imd = root.find("IMD")
     if imd is not None and imd.find("NUMCOLUMNS") is not None and imd.find("NUMROWS") is not None:
-        width, height = int(imd.find("NUMCOLUMNS").text), int(imd.find("NUMROWS").text)
+        width, height = (_number(imd.find(tag).text, tag, path) for tag in ("NUMCOLUMNS", "NUMROWS"))
     return rpc_from_mapping(metadata, source=path, width=width, height=height)

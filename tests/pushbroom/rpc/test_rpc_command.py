@@ -3,7 +3,9 @@
 import json
 
 import numpy as np
+import pytest
 
+from helpers.synthetic_rpc import gdal_text, plane_rpc
 from pushbroom.cli import main
 from pushbroom.rpc import RPC
 from pushbroom.rpc.correction import apply_correction, image_ground_bounds
@@ -18,13 +20,15 @@ def test_project_and_localize_round_trip(rpc_data, tmp_path, capsys):
     ground.write_text("point,lon,lat,h\n" + "".join(f"g{i},{lon[i]!r},{lat[i]!r},25.0\n" for i in range(5)))
     assert main(["rpc", "project", str(rpc_file), str(ground), "--out", str(tmp_path / "image.csv")]) == 0
     image = np.genfromtxt(tmp_path / "image.csv", delimiter=",", names=True, dtype=None, encoding="utf-8")
+    assert list(image["status"]) == ["ok"] * 5
     col, row = (v.tolist() for v in rpc.project(np.array(lon), np.array(lat), 25.0))
     np.testing.assert_allclose(image["col"], col, rtol=0, atol=1e-9)
     points = tmp_path / "points.csv"
     points.write_text("col,row,h\n" + "".join(f"{c!r},{r!r},25\n" for c, r in zip(col, row)))
     assert main(["rpc", "localize", str(rpc_file), str(points)]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
-    assert lines[0] == "point,lon,lat,converged" and len(lines) == 6
+    assert lines[0] == "point,lon,lat,status" and len(lines) == 6
+    assert all(line.endswith(",ok") for line in lines[1:])
     values = np.array([[float(v) for v in line.split(",")[1:3]] for line in lines[1:]])
     np.testing.assert_allclose(values, np.stack([lon, lat], 1), atol=1e-10)
 
@@ -58,3 +62,68 @@ def test_bad_input_exit_codes(rpc_data, tmp_path, capsys):
     assert main(["rpc", "refine", str(rpc_data / "rpc_IKONOS.txt"), str(control), str(tmp_path / "r.rpb")]) == 3
     assert "needs at least 3" in capsys.readouterr().err
     assert not (tmp_path / "r.rpb").exists()
+
+
+# Issue 11, item 9: all-zero denominators, 1e308 and 1e-320 went through with exit 0 and inf/NaN
+# pixels; `rpc project` had no status column.
+
+
+def _rows(text):
+    lines = text.strip().splitlines()
+    return lines[0], [line.split(",") for line in lines[1:]]
+
+
+@pytest.mark.parametrize("key, value, expected", [
+    ("LINE_DEN_COEFF", " ".join(["0"] * 20), "the denominator is identically zero"),
+    ("SAMP_NUM_COEFF", "1e308 " + " ".join(["0"] * 19), "magnitude at most 1e+10"),
+    ("LAT_OFF", "1e308", "|offset| <= 90"),
+    ("HEIGHT_SCALE", "1e-320", "<= |scale| <="),
+])
+def test_project_and_convert_refuse_a_model_that_cannot_project(tmp_path, capsys, key, value, expected):
+    model = tmp_path / "bad_rpc.txt"
+    model.write_text(gdal_text(plane_rpc(), **{key: value}))
+    ground = tmp_path / "ground.csv"
+    ground.write_text("point,lon,lat,h\ng1,10.0,45.0,100.0\n")
+    assert main(["rpc", "project", str(model), str(ground), "--out", str(tmp_path / "image.csv")]) == 2
+    err = capsys.readouterr().err
+    assert f"bad_rpc.txt, column '{key}'" in err and expected in err and "Traceback" not in err
+    assert main(["rpc", "convert", str(model), str(tmp_path / "copy.rpb")]) == 2
+    assert not (tmp_path / "image.csv").exists() and not (tmp_path / "copy.rpb").exists()
+
+
+def test_project_writes_a_status_and_never_inf_or_nan(tmp_path, capsys):
+    den = np.zeros(20)
+    den[0], den[1] = 0.5, 1.0  # D = 0.5 + L: a pole on the meridian lon = lon_off - lon_scale / 2
+    model = tmp_path / "pole_rpc.txt"
+    model.write_text(gdal_text(plane_rpc(samp_den=den, lon_scale=0.25)))
+    ground = tmp_path / "ground.csv"
+    ground.write_text("point,lon,lat,h\n"
+                      "inside,10.05,45.001,100.0\n"
+                      "pole,9.875,45.0,100.0\n"
+                      "far_east,13.0,45.0,100.0\n"
+                      "far_up,10.0,45.0,9000.0\n")
+    assert main(["rpc", "project", str(model), str(ground)]) == 0
+    captured = capsys.readouterr()
+    header, rows = _rows(captured.out)
+    assert header == "point,col,row,status"
+    status = {r[0]: r[3] for r in rows}
+    assert status == {"inside": "ok", "pole": "not_finite", "far_east": "outside_domain", "far_up": "outside_domain"}
+    L, P = 0.2, 0.1
+    assert [float(v) for v in rows[0][1:3]] == pytest.approx([500 + 500 * L / (0.5 + L), 500 - 500 * P])
+    assert all(r[1] == r[2] == "" for r in rows[1:])
+    assert "inf" not in captured.out and "nan" not in captured.out
+    assert "3 point(s) without a result (2 outside_domain, 1 not_finite)" in captured.err
+
+
+def test_localize_writes_a_status_and_exits_1_when_a_point_fails(tmp_path, capsys):
+    model = tmp_path / "plane_rpc.txt"
+    model.write_text(gdal_text(plane_rpc()))
+    pixels = tmp_path / "pixels.csv"
+    pixels.write_text("point,col,row,h\na,750.0,250.0,100.0\nhigh,750.0,250.0,1e6\n")
+    assert main(["rpc", "localize", str(model), str(pixels)]) == 1
+    captured = capsys.readouterr()
+    header, rows = _rows(captured.out)
+    assert header == "point,lon,lat,status"
+    assert rows[0][3] == "ok" and [float(v) for v in rows[0][1:3]] == pytest.approx([10.005, 45.005], abs=1e-12)
+    assert rows[1] == ["high", "", "", "outside_domain"]
+    assert "1 point(s) without a result (1 outside_domain)" in captured.err

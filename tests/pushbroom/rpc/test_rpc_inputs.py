@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from frame.errors import InputError, ProjectFormatError
+from helpers.synthetic_rpc import gdal_text, gdal_vrt, plane_rpc
 from pushbroom.rpc import RPC
 
 
@@ -39,11 +40,11 @@ def test_missing_key_and_bad_number_name_the_file_and_key(rpc_data, tmp_path):
 
 def test_model_refuses_bad_values(rpc_data):
     rpc = RPC.from_file(rpc_data / "rpc_IKONOS.txt")
-    with pytest.raises(InputError, match="lat_scale: a scale must be non-zero"):
+    with pytest.raises(ProjectFormatError, match=r"rpc_IKONOS\.txt, column 'LAT_SCALE': expected a scale with 1e-08"):
         rpc.replace(lat_scale=0.0)
-    with pytest.raises(InputError, match="line_num: expected 20 coefficients"):
+    with pytest.raises(ProjectFormatError, match="'LINE_NUM_COEFF': expected 20 coefficients"):
         rpc.replace(line_num=np.ones(19))
-    with pytest.raises(InputError, match="samp_den: every coefficient must be finite"):
+    with pytest.raises(ProjectFormatError, match="'SAMP_DEN_COEFF': every coefficient must be a finite number"):
         rpc.replace(samp_den=np.r_[1.0, np.full(19, np.nan)])
     with pytest.raises(InputError, match="lat: NaN"):
         rpc.project(0.0, np.nan, 0.0)
@@ -82,3 +83,53 @@ def test_raster_without_rpc_is_refused(tmp_path):
     broken.write_bytes(b"II*\x00garbage")
     with pytest.raises(InputError, match=r"broken\.tif: GDAL cannot open this raster"):
         RPC.from_file(broken)
+
+
+# Issue 11, items 4 and 9: numbers an RPC reader accepted and the model then turned into
+# exceptions, inf or NaN.  One validation in the model's construction serves every reader.
+
+
+@pytest.mark.parametrize("changes, key, expected", [
+    ({"line_den": np.zeros(20)}, "LINE_DEN_COEFF", "identically zero"),
+    ({"samp_den": np.zeros(20)}, "SAMP_DEN_COEFF", "identically zero"),
+    ({"samp_num": np.r_[1e308, np.zeros(19)]}, "SAMP_NUM_COEFF", "magnitude at most 1e+10, found 1e+308"),
+    ({"lat_off": 1e308}, "LAT_OFF", "|offset| <= 90, found 1e+308"),
+    ({"line_off": -np.inf}, "LINE_OFF", "|offset| <= 1e+08, found -inf"),
+    ({"lon_scale": 1e-320}, "LONG_SCALE", "1e-08 <= |scale| <= 360 (zero, subnormal and absurd scales"),
+    ({"height_scale": 0.0}, "HEIGHT_SCALE", "0.001 <= |scale| <= 100000 (zero"),
+    ({"samp_scale": 1e300}, "SAMP_SCALE", "<= 1e+08"),
+    ({"width": 0}, "width", "positive whole number of pixels"),
+])
+def test_model_refuses_what_cannot_project_naming_the_key(changes, key, expected):
+    with pytest.raises(InputError, match=rf"^RPC \w+ \({key}\): ") as info:
+        plane_rpc(**changes)
+    assert expected in str(info.value)
+
+
+def test_a_valid_model_and_a_denominator_with_zeros_are_accepted():
+    rpc = plane_rpc()
+    assert rpc.project(10.005, 44.995, 100.0) == pytest.approx((750.0, 750.0))
+    den = np.zeros(20)
+    den[1] = 1.0  # D = L: a pole on the meridian lon_off, not identically zero
+    assert not np.isfinite(plane_rpc(samp_den=den).project(10.0, 45.0, 100.0)[0])
+
+
+@pytest.mark.parametrize("name, text", [("plain.txt", gdal_text), ("raster.vrt", gdal_vrt)])
+@pytest.mark.parametrize("value", ["abc", "0x10", "1e308", "nan"])
+def test_readers_refuse_a_bad_offset_naming_the_file_and_key(tmp_path, name, text, value):
+    path = tmp_path / name
+    path.write_text(text(plane_rpc(), LINE_OFF=value))
+    with pytest.raises(ProjectFormatError, match=rf"{name}.*'LINE_OFF'") as info:
+        RPC.from_file(path)
+    assert info.value.path == str(path) and info.value.column == "LINE_OFF"
+
+
+def test_readers_refuse_zero_denominators_naming_the_file(tmp_path):
+    for name, text in (("plain.txt", gdal_text), ("raster.vrt", gdal_vrt)):
+        path = tmp_path / name
+        path.write_text(text(plane_rpc(), SAMP_DEN_COEFF=" ".join(["0"] * 20)))
+        with pytest.raises(ProjectFormatError, match=rf"{name}, column 'SAMP_DEN_COEFF': the denominator is identically"):
+            RPC.from_file(path)
+    path = tmp_path / "ok.vrt"
+    path.write_text(gdal_vrt(plane_rpc()))
+    assert RPC.from_file(path) == plane_rpc() and RPC.from_file(path).width == 1000
