@@ -17,6 +17,8 @@ import numpy as np
 
 from frame.errors import InputError, ProjectFormatError
 
+from ..ortho.orthorectify import MAX_OUTPUT_PIXELS
+
 __all__ = ["register", "command_ortho", "sensor_from_project"]
 
 
@@ -147,7 +149,8 @@ def _ortho(args) -> int:
     print(f"ortho: image {args.source} ({sensor.width} x {sensor.height} px), orientation from {used}", file=sys.stderr)
     res = orthorectify(sensor, args.source, dem, args.out, crs=crs, resolution=args.resolution,
                        bounds=args.bounds, tile=args.tile, resampling=args.resampling, nodata=args.nodata,
-                       progress=not args.quiet, scheduler=args.dask, workers=args.workers)
+                       progress=not args.quiet, scheduler=args.dask, workers=args.workers,
+                       max_pixels=args.max_pixels)
     print(f"orthoimage written to {res.path}: {res.width} x {res.height} px, {res.crs}, "
           f"{res.transform.a:g} x {-res.transform.e:g} per pixel, {res.tiles} tiles, {res.seconds:.1f} s")
     return 0
@@ -192,5 +195,21 @@ def register(commands, simulate_kinds):
     p.add_argument("--dask", nargs="?", const="local", metavar="ADDRESS",
                    help="compute the tiles on Dask: a local cluster, or the scheduler at ADDRESS (tcp://host:8786)")
     p.add_argument("--workers", type=int, default=2, help="workers of the local Dask cluster (default 2)")
+    p.add_argument("--max-pixels", type=_pixel_count, default=MAX_OUTPUT_PIXELS, metavar="N",
+                   help=f"largest output raster, width x height in pixels (default {MAX_OUTPUT_PIXELS:.0e}); a bigger "
+                        "one is refused before anything is written")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=command_ortho)
+
+
+def _pixel_count(text: str) -> int:
+    """``--max-pixels``: a positive whole number, also written as 4e9."""
+    import argparse
+
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (np.isfinite(value) and value >= 1 and value == int(value)):
+        raise argparse.ArgumentTypeError(f"expected a positive whole number of pixels (e.g. 4e9), found {text!r}")
+    return int(value)

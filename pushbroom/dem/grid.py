@@ -63,7 +63,7 @@ class RasterGrid:
                     self.nodata = ds.nodatavals[self.band - 1] if self.band <= ds.count else None
                     if self.band > ds.count:
                         raise InputError(f"{self.path}: {what} has {ds.count} band(s), band {self.band} requested")
-            except rasterio.errors.RasterioIOError as exc:
+            except rasterio.errors.RasterioError as exc:
                 raise InputError(f"{self.path}: cannot open the {what} as a raster ({exc})") from None
             self.crs = as_crs(file_crs.to_wkt() if file_crs else None) if crs is None else as_crs(crs)
         else:
@@ -129,7 +129,11 @@ class RasterGrid:
         if self._array is not None:
             block = np.array(self._array[row0:row1, col0:col1], dtype=float)
         else:
-            block = self._ds().read(self.band, window=Window(col0, row0, col1 - col0, row1 - row0)).astype(float)
+            try:
+                block = self._ds().read(self.band, window=Window(col0, row0, col1 - col0, row1 - row0)).astype(float)
+            except rasterio.errors.RasterioError as exc:  # a truncated or corrupt file: bad input, named
+                raise InputError(f"{self.path}: cannot read the {self.what} (rows {row0}..{row1 - 1}, cols "
+                                 f"{col0}..{col1 - 1}): {exc}") from None
         if self.nodata is not None and not np.isnan(self.nodata):
             block[block == self.nodata] = np.nan
         return block

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import time
+from decimal import Decimal
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,7 +29,7 @@ from .resample import RESAMPLING
 from .source import SourceImage
 from .tiles import TileContext, compute_tile
 
-__all__ = ["OrthoResult", "orthorectify", "image_footprint"]
+__all__ = ["OrthoResult", "orthorectify", "image_footprint", "MAX_OUTPUT_PIXELS"]
 
 
 @dataclass
@@ -91,16 +92,64 @@ def _resolution(value):
     return float(res[0]), float(res[1])
 
 
-def _grid(bounds, resolution):
-    xmin, ymin, xmax, ymax = (float(v) for v in bounds)
+#: Largest output raster accepted by default, width x height in pixels (``max_pixels``,
+#: ``--max-pixels``).  It holds a whole satellite scene at its ground sampling distance (a
+#: WorldView-1 scene at 0.5 m is 0.85e9 px) or a long aerial strip, and refuses a resolution
+#: typed a thousand times too fine (1e10 px over a 100 m footprint at 1 mm), which would
+#: otherwise run for days and fill the disk.
+MAX_OUTPUT_PIXELS = 4_000_000_000
+
+
+def _grid(bounds, resolution, max_pixels=MAX_OUTPUT_PIXELS):
+    """The output grid: affine transform, width and height; refused before anything is written
+    when its size is not finite or exceeds ``max_pixels``."""
+    try:
+        xmin, ymin, xmax, ymax = (float(v) for v in bounds)
+    except (TypeError, ValueError):
+        raise InputError(f"orthorectify: argument 'bounds' must be four numbers (xmin, ymin, xmax, ymax), "
+                         f"found {bounds!r}") from None
     if not (xmax > xmin and ymax > ymin):
         raise InputError(f"orthorectify: argument 'bounds' must be (xmin, ymin, xmax, ymax) with max > min, found {bounds!r}")
     rx, ry = resolution
-    # target-aligned pixels: edges on multiples of the resolution
+    # A tiny resolution or an infinite bound is refused here, before the alignment overflows.
+    with np.errstate(over="ignore"):
+        columns, rows = (xmax - xmin) / rx, (ymax - ymin) / ry
+    if not all(math.isfinite(v) for v in (columns, rows, xmin / rx, ymax / ry)):
+        raise InputError(_too_large(f"{columns:.4g} x {rows:.4g}", "inf", (xmin, ymin, xmax, ymax), resolution,
+                                    max_pixels))
+    # target-aligned pixels: edges on multiples of the resolution (exact integers, however many)
     x0, y1 = math.floor(xmin / rx) * rx, math.ceil(ymax / ry) * ry
     width = max(1, int(math.ceil((xmax - x0) / rx - 1e-9)))
     height = max(1, int(math.ceil((y1 - ymin) / ry - 1e-9)))
+    if width * height > max_pixels:
+        raise InputError(_too_large(f"{width} x {height}", format(Decimal(width * height), ".6g"),
+                                    (xmin, ymin, xmax, ymax), resolution, max_pixels))
     return Affine(rx, 0.0, x0, 0.0, -ry, y1), width, height
+
+
+def _too_large(size: str, total: str, bounds, resolution, max_pixels) -> str:
+    return (f"orthorectify: the output would be {size} = {total} pixels (bounds {tuple(bounds)}, resolution "
+            f"{resolution[0]:g} x {resolution[1]:g}), more than the limit of {max_pixels:.4g} pixels; give a coarser "
+            "resolution or smaller bounds, or raise the limit (max_pixels, --max-pixels)")
+
+
+def _check_nodata(nodata, dtype: np.dtype):
+    """The output nodata as a value of ``dtype``; refused when it does not fit (e.g. -5 for uint8)."""
+    try:
+        value = float(nodata)
+    except (TypeError, ValueError):
+        raise InputError(f"orthorectify: argument 'nodata' must be a number, found {nodata!r}") from None
+    if np.issubdtype(dtype, np.integer):
+        info = np.iinfo(dtype)
+        if not (np.isfinite(value) and value == math.floor(value) and info.min <= value <= info.max):
+            raise InputError(f"orthorectify: argument 'nodata' must be a whole number from {info.min} to {info.max} "
+                             f"for an image of type {dtype}, found {nodata!r}")
+        return int(value)
+    info = np.finfo(dtype)
+    if np.isfinite(value) and abs(value) > info.max:
+        raise InputError(f"orthorectify: argument 'nodata' must fit an image of type {dtype} (|nodata| <= "
+                         f"{float(info.max):.4g}, or nan), found {nodata!r}")
+    return value
 
 
 def _windows(width, height, tile):
@@ -158,7 +207,8 @@ def _run_dask(ctx, windows, write, progress, scheduler, workers):
 
 def orthorectify(sensor, image, dem: DEM, out_path, crs=None, resolution=1.0, bounds=None, tile=512,
                  resampling="bilinear", nodata=None, progress=True, scheduler=None, workers=2,
-                 gdal_cache_mb=64, max_source_pixels=4_000_000, compress="deflate") -> OrthoResult:
+                 gdal_cache_mb=64, max_source_pixels=4_000_000, compress="deflate",
+                 max_pixels=MAX_OUTPUT_PIXELS) -> OrthoResult:
     """Orthorectify an image onto a DEM into a tiled GeoTIFF.
 
     Indirect method per output pixel centre (x, y): h = DEM(x, y) (ellipsoidal, geoid applied
@@ -199,13 +249,24 @@ def orthorectify(sensor, image, dem: DEM, out_path, crs=None, resolution=1.0, bo
         GDAL block cache for this run; bounded so that reading a large image does not grow it.
     max_source_pixels : int
         Largest source window read for one tile; bigger tiles are split.
+    max_pixels : int
+        Largest output raster, width x height (default :data:`MAX_OUTPUT_PIXELS`, 4e9): a bigger
+        one is refused before anything is written.
+
+    Raises
+    ------
+    InputError
+        Bad arguments (a resolution that is not finite and positive, a ``nodata`` that does not
+        fit the image's type, an output beyond ``max_pixels``), and a source image, DEM or geoid
+        raster that cannot be read (naming the file); a failed run leaves no output behind.
 
     Returns
     -------
     OrthoResult
     """
     t_start = time.perf_counter()
-    for name, value in (("tile", tile), ("workers", workers), ("gdal_cache_mb", gdal_cache_mb), ("max_source_pixels", max_source_pixels)):
+    for name, value in (("tile", tile), ("workers", workers), ("gdal_cache_mb", gdal_cache_mb),
+                        ("max_source_pixels", max_source_pixels), ("max_pixels", max_pixels)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value <= 0:
             raise InputError(f"orthorectify: argument {name!r} must be a positive integer, found {value!r}")
     if tile % 16:
@@ -224,12 +285,11 @@ def orthorectify(sensor, image, dem: DEM, out_path, crs=None, resolution=1.0, bo
                          f"{sensor.width} x {sensor.height} (width x height)")
     if bounds is None:
         bounds = image_footprint(sensor, dem, crs)
-    transform, width, height = _grid(bounds, res)
+    transform, width, height = _grid(bounds, res, max_pixels)
     out_dtype = np.dtype(source.dtype)
     if nodata is None:
         nodata = source.nodata if source.nodata is not None else (np.nan if np.issubdtype(out_dtype, np.floating) else 0)
-    if np.issubdtype(out_dtype, np.integer) and not np.isfinite(nodata):
-        raise InputError(f"orthorectify: an integer image ({out_dtype}) needs a finite 'nodata', found {nodata!r}")
+    nodata = _check_nodata(nodata, out_dtype)
     ctx = TileContext(sensor=sensor, source=source, dem=dem, crs=crs, transform=transform, resampling=resampling,
                       out_dtype=out_dtype, out_nodata=nodata, max_source_pixels=int(max_source_pixels))
     windows = _windows(width, height, tile)

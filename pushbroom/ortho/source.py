@@ -42,7 +42,7 @@ class SourceImage:
                     self.width, self.height, self.count = ds.width, ds.height, ds.count
                     self.dtype = np.dtype(ds.dtypes[0])
                     self.nodata = ds.nodata
-            except rasterio.errors.RasterioIOError as exc:
+            except rasterio.errors.RasterioError as exc:
                 raise InputError(f"{self.path}: cannot open the source image as a raster ({exc})") from None
         else:
             arr = np.asarray(image)
@@ -66,9 +66,13 @@ class SourceImage:
         """Pixels of rows [row0, row1) and cols [col0, col1), all bands, native dtype, shape (bands, r, c)."""
         if self._array is not None:
             return self._array[:, row0:row1, col0:col1]
-        if self._dataset is None:
-            self._dataset = open_source_image(self.path)
-        return self._dataset.read(window=Window(col0, row0, col1 - col0, row1 - row0))
+        try:
+            if self._dataset is None:
+                self._dataset = open_source_image(self.path)
+            return self._dataset.read(window=Window(col0, row0, col1 - col0, row1 - row0))
+        except rasterio.errors.RasterioError as exc:  # a truncated or corrupt file: bad input, named
+            raise InputError(f"{self.path}: cannot read the source image (rows {row0}..{row1 - 1}, cols "
+                             f"{col0}..{col1 - 1}): {exc}") from None
 
 
 def open_source_image(path):

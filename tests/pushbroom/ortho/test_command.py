@@ -1,6 +1,9 @@
 """`pushbroom ortho`: a frame image of a project folder (adjusted or input EO) and a model file."""
 
+import re
+
 import numpy as np
+import pytest
 import rasterio
 
 from frame.camera import FrameCamera
@@ -96,13 +99,12 @@ def test_ortho_of_a_project_image_uses_the_adjusted_orientation(scene, tmp_path,
     assert not (tmp_path / "bad.tif").exists()
 
 
-def test_ortho_from_a_model_file(scene, tmp_path, capsys):
+def _frame_model_file(scene, path):
+    """The scene's frame sensor as a model file (docs/ortho.md)."""
     fr = scene.frame
     cam = fr.camera
-    from frame.rotation import opk_from_rotation
     opk = np.degrees(opk_from_rotation(fr.rotation))
-    model = tmp_path / "frame.toml"
-    model.write_text(f"""type = "frame"
+    path.write_text(f"""type = "frame"
 crs = "EPSG:32632"
 [camera]
 focal_length = {cam.focal_length_mm}
@@ -117,6 +119,11 @@ omega = {float(opk[0])!r}
 phi = {float(opk[1])!r}
 kappa = {float(opk[2])!r}
 """)
+    return path
+
+
+def test_ortho_from_a_model_file(scene, tmp_path, capsys):
+    model = _frame_model_file(scene, tmp_path / "frame.toml")
     out = tmp_path / "o.tif"
     code = main(["ortho", str(scene.frame_image), "--model", str(model), "--dem", str(scene.dem_path),
                  "--resolution", "1.0", "--out", str(out), "--quiet", "--resampling", "cubic"])
@@ -315,3 +322,97 @@ line_period = 0.02
     # the input orientation keeps the project's sensor
     plain, _ = strip_image_from_project(project, "S1_F", eo="input")
     assert plain.sensor.focal_length_mm == 40.0
+
+
+# Issue 11, items 6, 7 and 8: rasterio's ValueError for a nodata outside the image type, its
+# RasterioIOError for a truncated raster, and a run that did not end for a resolution typed a
+# thousand times too fine.  Each is a refusal with exit code 2 that names what is wrong.
+def _ortho(scene, source, tmp_path, *options, dem=None):
+    out = tmp_path / "refused.tif"
+    code = main(["ortho", str(source), "--model", str(_frame_model_file(scene, tmp_path / "frame.toml")),
+                 "--dem", str(dem or scene.dem_path), "--out", str(out), "--quiet", *options])
+    assert not out.exists() and not (tmp_path / "refused.tif.partial").exists()
+    return code
+
+
+def _uint8_image(scene, path):
+    with rasterio.open(scene.frame_image) as ds:
+        values = ds.read(1)
+    with rasterio.open(path, "w", driver="GTiff", width=values.shape[1], height=values.shape[0], count=1,
+                       dtype="uint8") as ds:
+        ds.write(np.clip(values, 0, 255).astype("uint8"), 1)
+    return path
+
+
+@pytest.mark.parametrize("nodata", ["-5", "256", "1.5", "nan"])
+def test_a_nodata_that_does_not_fit_the_image_type_exits_2(scene, tmp_path, capsys, nodata):
+    image = _uint8_image(scene, tmp_path / "byte.tif")
+    assert _ortho(scene, image, tmp_path, "--resolution", "1.0", "--nodata", nodata) == 2
+    err = capsys.readouterr().err
+    assert "argument 'nodata' must be a whole number from 0 to 255 for an image of type uint8" in err
+    assert "Traceback" not in err
+
+
+def test_a_nodata_that_fits_is_written(scene, tmp_path):
+    image = _uint8_image(scene, tmp_path / "byte.tif")
+    out = tmp_path / "byte_ortho.tif"
+    assert main(["ortho", str(image), "--model", str(_frame_model_file(scene, tmp_path / "frame.toml")),
+                 "--dem", str(scene.dem_path), "--resolution", "2.0", "--nodata", "7", "--out", str(out),
+                 "--quiet"]) == 0
+    with rasterio.open(out) as ds:
+        assert ds.nodata == 7 and ds.dtypes[0] == "uint8"
+
+
+def _truncated(source, path, fraction):
+    data = source.read_bytes()
+    path.write_bytes(data[: int(len(data) * fraction)])
+    return path
+
+
+def test_truncated_rasters_exit_2_naming_the_file(scene, tmp_path, capsys):
+    dem = _truncated(scene.dem_path, tmp_path / "dem_cut.tif", 0.2)
+    assert _ortho(scene, scene.frame_image, tmp_path, "--resolution", "2.0", dem=dem) == 2
+    err = capsys.readouterr().err
+    assert f"{dem}: cannot read the DEM (rows" in err and "Traceback" not in err
+
+    source = _truncated(scene.frame_image, tmp_path / "frame_cut.tif", 0.3)
+    assert _ortho(scene, source, tmp_path, "--resolution", "2.0") == 2
+    err = capsys.readouterr().err
+    assert f"{source}: cannot read the source image (rows" in err and "Traceback" not in err
+
+    with rasterio.open(scene.dem_path) as ds:
+        profile = dict(driver="GTiff", width=ds.width, height=ds.height, count=1, dtype="float64", crs=ds.crs,
+                       transform=ds.transform)
+    geoid = tmp_path / "geoid.tif"
+    with rasterio.open(geoid, "w", **profile) as ds:
+        ds.write(np.full((profile["height"], profile["width"]), 47.0), 1)
+    geoid = _truncated(geoid, tmp_path / "geoid_cut.tif", 0.2)
+    assert _ortho(scene, scene.frame_image, tmp_path, "--resolution", "2.0", "--geoid", str(geoid)) == 2
+    err = capsys.readouterr().err
+    assert f"{geoid}: cannot read the geoid undulation raster (rows" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("resolution, size", [("0.001", r"\d+ x \d+ = [0-9.e+]+ pixels"),
+                                              ("1e-300", r"\d+ x \d+ = [0-9.]+e\+60\d pixels"), ("1e-310", r"inf x inf = inf pixels")])
+def test_an_output_beyond_the_pixel_limit_exits_2_with_its_size(scene, tmp_path, capsys, resolution, size):
+    """The frame footprint is some 900 m across: 1 mm pixels would be about 8e11 of them."""
+    assert _ortho(scene, scene.frame_image, tmp_path, "--resolution", resolution) == 2
+    err = capsys.readouterr().err
+    assert re.search(rf"the output would be .*{size}", err), err
+    assert "more than the limit of 4e+09 pixels" in err and "--max-pixels" in err
+
+
+def test_max_pixels_sets_the_limit(scene, tmp_path, capsys):
+    assert _ortho(scene, scene.frame_image, tmp_path, "--resolution", "10.0", "--max-pixels", "1000") == 2
+    err = capsys.readouterr().err
+    match = re.search(r"the output would be (\d+) x (\d+) = (\d+) pixels", err)
+    assert match and int(match[1]) * int(match[2]) == int(match[3]) > 1000 and "limit of 1000 pixels" in err
+    out = tmp_path / "coarse.tif"
+    assert main(["ortho", str(scene.frame_image), "--model", str(tmp_path / "frame.toml"), "--dem",
+                 str(scene.dem_path), "--resolution", "10.0", "--max-pixels", "1e4", "--out", str(out), "--quiet"]) == 0
+    with rasterio.open(out) as ds:
+        assert (ds.width, ds.height) == (int(match[1]), int(match[2]))
+    with pytest.raises(SystemExit) as info:
+        main(["ortho", str(scene.frame_image), "--model", "m.toml", "--dem", "d.tif", "--resolution", "1",
+              "--out", "o.tif", "--max-pixels", "0"])
+    assert info.value.code == 2 and "--max-pixels: expected a positive whole number" in capsys.readouterr().err
