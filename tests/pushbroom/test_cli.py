@@ -185,3 +185,58 @@ def test_robust_and_snooping_outputs_without_warnings(tmp_path):
     assert rows[0] == "point,image,v_col,v_row,w,redundancy,weight"
     removed = [r for r in rows[1:] if r.split(",")[2] == ""]
     assert len(removed) >= 3
+
+
+def _keep_one_image(folder: Path, images_file: str) -> str:
+    """Keep the first image of ``images_file`` and its observations, and make every control point a check point."""
+    lines = (folder / images_file).read_text().splitlines()
+    header, first = lines[0], next(line for line in lines[1:] if line and not line.startswith("#"))
+    (folder / images_file).write_text(f"{header}\n{first}\n")
+    image = first.split(",")[0]
+    points = (folder / "image_points.csv").read_text().splitlines()
+    kept = [line for line in points[1:] if line.split(",")[1] == image]
+    (folder / "image_points.csv").write_text("\n".join([points[0], *kept]) + "\n")
+    ground = folder / "ground_points.csv"
+    ground.write_text(ground.read_text().replace(",control", ",check"))
+    return image
+
+
+def test_a_block_whose_observations_all_drop_out_exits_3_naming_what_is_missing(project, capsys):
+    """Issue 11, item 1: one image left, so every point has one ray and none is control."""
+    _keep_one_image(project, "images.csv")
+    assert main(["adjust", str(project), "--quiet"]) == 3
+    err = capsys.readouterr().err
+    assert "no image observation can be used" in err and "image_points.csv" in err
+    assert "seen in at least two images" in err and "Traceback" not in err
+    assert not (project / "out").exists()
+
+
+def test_snooping_drops_a_point_that_loses_its_last_rays_and_the_adjustment_goes_on(tmp_path, capsys):
+    """Issue 11, item 13: snooping took the last-but-one ray of a tie point and the run exited 3."""
+    folder = tmp_path / "s"
+    assert main(["simulate", "frame", "--out", str(folder), "--blunders", "5", "--seed", "7"]) == 0
+    toml = folder / "project.toml"
+    assert "snooping = false" in toml.read_text()
+    toml.write_text(toml.read_text().replace("snooping = false", "snooping = true"))
+    assert main(["adjust", str(folder)]) == 0
+    printed = capsys.readouterr().out
+    report = json.loads((folder / "out" / "report.json").read_text())
+    excluded = report["excluded_points"]
+    assert excluded, "the reproduction of the issue drops at least one point"
+    removed = {(b["point"], b["image"]) for b in report["blunders"]}
+    injected = np.genfromtxt(folder / "truth" / "blunders.csv", delimiter=",", names=True, dtype=None, encoding=None)
+    assert {(str(p), str(i)) for p, i in zip(injected["point"], injected["image"])} <= removed
+    points = (folder / "out" / "points.csv").read_text()
+    residuals = [line.split(",") for line in (folder / "out" / "residuals.csv").read_text().splitlines()[1:]]
+    observed = {}
+    for row in (line.split(",") for line in (folder / "image_points.csv").read_text().splitlines()[1:]):
+        observed[row[0]] = observed.get(row[0], 0) + 1
+    for item in excluded:
+        assert "data snooping removed its observation" in item["reason"]
+        assert item["point"] in {p for p, _ in removed}
+        assert f"\n{item['point']}," not in points  # no coordinates claimed for it
+        rows = [r for r in residuals if r[0] == item["point"]]
+        assert len(rows) == observed[item["point"]] and all(r[2] == "" and r[3] == "" for r in rows)
+        assert f"{item['point']}: data snooping removed" in printed
+    assert report["counts"]["points"] == len(points.splitlines()) - 1
+    assert report["counts"]["image_observations"] == sum(1 for r in residuals if r[2] != "")
