@@ -42,15 +42,15 @@ from .adjustment.statistics import difference_table
 from .block import FrameBlock
 from .bundle_residuals import frame_collinearity_ap_kind, frame_collinearity_kind
 from .camera import FrameCamera
+from .components import IntersectionRays, ImageComponent, assemble, positions_of, refuse_without_observations, sigma_parts
 from .errors import InputError, NotSolvableError
-from .intersection import intersect_points
 from .rotation import opk_from_rotation, rotation_from_rotvec
 from .self_calibration.analysis import self_calibration_analysis
 from .systematic_errors import earth_curvature_correction, refraction_correction
 
-__all__ = ["BundleOptions", "FrameBundle", "BundleResult", "build_bundle", "adjust_block", "check_datum", "data_snooping", "sigma_parts",
-           "refuse_without_observations",
-           "redundancy_of", "opk_covariance", "NEAR_FIXED_ANGLE_RAD"]
+__all__ = ["BundleOptions", "FrameBundle", "FrameImages", "BundleResult", "build_bundle", "adjust_block", "check_datum",
+           "data_snooping", "sigma_parts", "refuse_without_observations", "redundancy_of", "opk_covariance",
+           "NEAR_FIXED_ANGLE_RAD"]
 
 #: Sigma used where an attitude angle is fixed (0) but the other angles are not: a rotation
 #: vector increment cannot hold a single Euler angle, so such an angle is a very tight observation.
@@ -111,277 +111,186 @@ class FrameBundle:
     check_index: np.ndarray
     ap_models: list = field(default_factory=list)  # per camera: AdditionalParameterModel or None
     known_corrections: dict = field(default_factory=dict)  # per camera: names of applied corrections
+    #: The components the problem was assembled from (:func:`frame.components.assemble`).
+    assembly: object = None
 
 
-def sigma_parts(sigma: np.ndarray):
-    """(free mask, prior sigma) from the sigma convention: nan free, 0 fixed, > 0 weighted."""
-    sigma = np.asarray(sigma, dtype=float)
-    free = ~(sigma == 0)
-    prior = np.where(sigma > 0, sigma, np.inf)
-    return free, prior
+class FrameImages(ImageComponent):
+    """The frame images of a block as a component (:mod:`frame.components`).
 
-
-def _positions(ids: np.ndarray, wanted: np.ndarray, what: str) -> np.ndarray:
-    """Index into ``ids`` (unique strings) of every entry of ``wanted``, by one sorted search."""
-    order = np.argsort(ids, kind="stable")
-    at = np.searchsorted(ids[order], wanted)
-    at = np.minimum(at, max(len(ids) - 1, 0))
-    found = (ids[order][at] == wanted) if len(ids) else np.zeros(len(wanted), dtype=bool)
-    if not np.all(found):
-        raise InputError(f"observations: unknown {what} id {str(wanted[~found][0])!r}")
-    return order[at].astype(np.int64)
-
-
-def refuse_without_observations(kept: int, given: int, ignored: list, where: str) -> None:
-    """Refuse a block none of whose image observations can be used (before any array is built).
-
-    A point enters the adjustment when it is seen in at least two images or its X, Y and Z are
-    all control coordinates; the observations of the other points are ignored.  When that leaves
-    nothing, the block cannot be adjusted: :class:`NotSolvableError` says why and names the
-    ignored points.
+    Parameter sets ``interior`` (f, x0, y0 per camera), ``eo`` (PoseOPK per image) and, with
+    additional parameters, ``self_calibration``; groups ``image_points`` (P1), ``eo_observations``
+    (P2), ``interior_observations`` and ``self_calibration_observations`` (module docstring).
 
     Parameters
     ----------
-    kept, given : int
-        Observations that remain, and that were read.
-    ignored : list of str
-        Ids of the points left out.
-    where : str
-        The file of the observations, for the message.
+    block : FrameBlock
+        Its cameras, images, observations, default image sigma and object space (the ground
+        points give the ground height of the known corrections).
     """
-    if kept > 0:
-        return
-    names = ", ".join(ignored[:10]) + (" ..." if len(ignored) > 10 else "")
-    raise NotSolvableError(
-        f"no image observation can be used: none of the {given} observation(s) of {where} belongs to a point "
-        f"seen in at least two images or with control coordinates for X, Y and Z (ignored: {len(ignored)} "
-        f"point(s){': ' + names if names else ''}); add images that see the points again, or control points")
+
+    image_groups = ["image_points"]
+
+    def __init__(self, block: FrameBlock):
+        self.block = block
+        self.camera_ids = list(block.cameras)
+        self.cameras = [FrameCamera.from_spec(block.cameras[c]) for c in self.camera_ids]
+        images = block.images
+        self.image_camera = positions_of(self.camera_ids, images.camera_ids, "camera")
+        self.obs_image_all = positions_of(images.ids, block.observations.image_ids, "image")
+
+    def observed_point_ids(self):
+        return np.asarray(self.block.observations.point_ids, dtype=str)
+
+    def add_parameter_sets(self, problem, keep):
+        block, cameras, camera_ids = self.block, self.cameras, self.camera_ids
+        obs, images = block.observations, block.images
+        self.kept = kept = np.flatnonzero(keep)
+        self.obs_image = obs_image = self.obs_image_all[kept]
+        # Focal-plane observations (mm) and their sigmas.
+        self.obs_camera = obs_camera = self.image_camera[obs_image]
+        pixel_size = np.array([c.pixel_size_mm for c in cameras])[obs_camera]
+        xy_mm = np.empty((len(kept), 2))
+        for ci, camera in enumerate(cameras):  # loop over cameras (few), vectorised inside
+            sel = obs_camera == ci
+            xy_mm[sel] = camera.pixel_to_focal_plane(obs.col_row[kept][sel])
+        sigma_px = np.where(np.isfinite(obs.sigma_px[kept]), obs.sigma_px[kept], block.default_image_sigma_px)
+        self.sigma_mm = (sigma_px * pixel_size)[:, None] * np.ones((1, 2))
+
+        # Additional parameters: which set each camera uses.
+        self.ap_models = ap_models = [block.cameras[c].additional_parameter_model() for c in camera_ids]
+        distinct = []
+        for model in ap_models:
+            if model is not None and all(model.key != m.key for m in distinct):
+                distinct.append(model)
+        self.distinct = distinct
+        self.ap_size = ap_size = max([m.n_parameters for m in distinct], default=0)
+        self.geometries = geometries = [block.cameras[c].focal_plane_geometry for c in camera_ids]
+        self.ap_internal = np.zeros((len(cameras), max(ap_size, 1)))
+        self.ap_free = np.zeros((len(cameras), max(ap_size, 1)), dtype=bool)
+        self.ap_prior = np.full((len(cameras), max(ap_size, 1)), np.inf)
+        for ci, (model, geometry) in enumerate(zip(ap_models, geometries)):
+            if model is None:
+                continue
+            values, sigma = block.cameras[camera_ids[ci]].additional_parameters()
+            factor = model.conventional_factor(geometry)
+            n = model.n_parameters
+            self.ap_internal[ci, :n] = values / factor
+            free, prior = sigma_parts(sigma)
+            self.ap_free[ci, :n] = free
+            self.ap_prior[ci, :n] = prior / factor
+        self.xy_mm, self.known = _known_corrections(block, camera_ids, cameras, obs_camera, obs_image, xy_mm)
+        # The approximate points are intersected from coordinates corrected with the given values.
+        self.xy_for_intersection = self.xy_mm.copy()
+        for ci, (model, geometry) in enumerate(zip(ap_models, geometries)):
+            sel = obs_camera == ci
+            if model is not None and np.any(sel) and np.any(self.ap_internal[ci]):
+                self.xy_for_intersection[sel] += model.correction(
+                    self.xy_mm[sel], [cameras[ci].focal_length_mm, *cameras[ci].principal_point_mm],
+                    self.ap_internal[ci, : model.n_parameters], geometry)
+
+        # Interior orientation (f, x0, y0) per camera.
+        interior_sigma = np.array([block.cameras[c].interior_sigma_mm for c in camera_ids], dtype=float).reshape(-1, 3)
+        interior_free, self.interior_prior = sigma_parts(interior_sigma)
+        self.interior = np.array([[c.focal_length_mm, *c.principal_point_mm] for c in cameras]).reshape(-1, 3)
+        problem.add_parameter_set(ParameterSet("interior", Euclidean(3), self.interior, interior_free, ids=camera_ids))
+        # Exterior orientation.
+        position_free, position_prior = sigma_parts(images.position_sigma)
+        attitude_sigma = np.asarray(images.opk_sigma_rad, dtype=float)
+        attitude_fixed = np.all(attitude_sigma == 0, axis=1)
+        attitude_prior = np.where(attitude_sigma > 0, attitude_sigma, np.inf)
+        attitude_prior = np.where((attitude_sigma == 0) & ~attitude_fixed[:, None], NEAR_FIXED_ANGLE_RAD, attitude_prior)
+        eo_free = np.hstack([position_free, np.repeat(~attitude_fixed[:, None], 3, axis=1)])
+        self.eo_values = PoseOPK.from_opk(images.position, images.opk_rad)
+        self.eo_prior = np.hstack([position_prior, attitude_prior])
+        problem.add_parameter_set(ParameterSet("eo", PoseOPK(), self.eo_values, eo_free, ids=list(images.ids)))
+
+    def intersection_rays(self):
+        return IntersectionRays(
+            self.xy_for_intersection, self.eo_values[:, 0:3], self.eo_values[:, 3:12].reshape(-1, 3, 3),
+            np.array([c.focal_length_mm for c in self.cameras])[self.image_camera],
+            np.array([c.principal_point_mm for c in self.cameras]).reshape(-1, 2)[self.image_camera],
+            self.sigma_mm[:, 0], self.obs_image)
+
+    def add_observations(self, problem, points, point_index):
+        self.obs_point = point_index
+        images = self.block.images
+        # P1: image coordinates.
+        if self.distinct:
+            problem.add_parameter_set(ParameterSet("self_calibration", Euclidean(self.ap_size), self.ap_internal,
+                                                   self.ap_free, ids=self.camera_ids))
+            selector = np.zeros((len(self.cameras), len(self.distinct)))
+            for ci, model in enumerate(self.ap_models):
+                if model is not None:
+                    selector[ci, [m.key for m in self.distinct].index(model.key)] = 1.0
+            format_data = np.array([g.as_array() for g in self.geometries])
+            kind = frame_collinearity_ap_kind(self.distinct, self.ap_size)
+            sets = ["eo", "interior", "self_calibration", "points"]
+            indices = [self.obs_image, self.obs_camera, self.obs_camera, point_index]
+            data = np.hstack([self.xy_mm, format_data[self.obs_camera], selector[self.obs_camera]])
+        else:
+            kind = frame_collinearity_kind()
+            sets = ["eo", "interior", "points"]
+            indices = [self.obs_image, self.obs_camera, point_index]
+            data = self.xy_mm
+        problem.add_residual_group(ResidualGroup(
+            "image_points", kind, sets, indices, data, self.sigma_mm,
+            labels={"point": points.ids[point_index], "image": np.asarray(images.ids, dtype=str)[self.obs_image]},
+            robust=True))
+        # P2: GNSS/IMU exterior orientation observations.
+        observed_eo = np.flatnonzero(np.any(np.isfinite(self.eo_prior), axis=1))
+        if len(observed_eo):
+            problem.add_residual_group(ResidualGroup(
+                "eo_observations", pose_prior_kind(), ["eo"], [observed_eo],
+                np.hstack([images.position, images.opk_rad])[observed_eo], self.eo_prior[observed_eo],
+                labels={"image": np.asarray(images.ids, dtype=str)[observed_eo]}))
+
+    def add_constraints(self, problem):
+        camera_ids = self.camera_ids
+        # Interior orientation as observations (second algorithm).
+        observed_cameras = np.flatnonzero(np.any(np.isfinite(self.interior_prior), axis=1))
+        if len(observed_cameras):
+            problem.add_residual_group(ResidualGroup(
+                "interior_observations", euclidean_prior_kind(3), ["interior"], [observed_cameras],
+                self.interior[observed_cameras], self.interior_prior[observed_cameras],
+                labels={"camera": [camera_ids[i] for i in observed_cameras]}))
+        # Additional parameters as observations.
+        observed_ap = (np.flatnonzero(np.any(np.isfinite(self.ap_prior), axis=1)) if self.distinct
+                       else np.zeros(0, dtype=int))
+        if len(observed_ap):
+            problem.add_residual_group(ResidualGroup(
+                "self_calibration_observations", euclidean_prior_kind(self.ap_size), ["self_calibration"],
+                [observed_ap], self.ap_internal[observed_ap], self.ap_prior[observed_ap, :self.ap_size],
+                labels={"camera": [camera_ids[i] for i in observed_ap]}))
 
 
-def build_bundle(block: FrameBlock) -> FrameBundle:
-    """Parameter sets and residual groups of a frame block (approximate values included)."""
-    camera_ids = list(block.cameras)
-    cameras = [FrameCamera.from_spec(block.cameras[c]) for c in camera_ids]
-    images = block.images
-    image_camera = _positions(np.asarray(camera_ids, dtype=str), np.asarray(images.camera_ids, dtype=str), "camera")
-    obs = block.observations
-    obs_image = _positions(np.asarray(images.ids, dtype=str), np.asarray(obs.image_ids, dtype=str), "image")
-    gp = block.ground_points
-    # Every point: ground points first (in file order), then tie points in order of appearance.
-    observed_ids, first = np.unique(np.asarray(obs.point_ids, dtype=str), return_index=True)
-    tie_ids = observed_ids[np.argsort(first)]
-    tie_ids = tie_ids[~np.isin(tie_ids, np.asarray(gp.ids, dtype=str))]
-    all_ids = np.concatenate([np.asarray(gp.ids, dtype=str), tie_ids])
-    obs_point = _positions(all_ids, np.asarray(obs.point_ids, dtype=str), "point")
-    roles = np.concatenate([np.asarray(gp.role, dtype=str), np.full(len(tie_ids), "tie")])
+def build_bundle(block: FrameBlock, extra_components=()) -> FrameBundle:
+    """Parameter sets and residual groups of a frame block (approximate values included).
 
-    # Points need two rays unless their coordinates are fully observed (control).
-    rays = np.bincount(obs_point, minlength=len(all_ids))
-    control_sigma = np.full((len(all_ids), 3), np.nan)
-    control_sigma[: len(gp)] = np.where((np.asarray(gp.role) == "control")[:, None], gp.sigma, np.nan)
-    fully_observed = np.all(np.isfinite(control_sigma) & (control_sigma >= 0), axis=1)
-    usable = (rays >= 2) | fully_observed
-    ignored = [str(all_ids[i]) for i in np.flatnonzero(~usable & (rays > 0))]
-    keep_obs = usable[obs_point]
-    refuse_without_observations(int(keep_obs.sum()), len(obs), ignored, "image_points.csv")
-    used_points = usable & ((rays > 0) | fully_observed)
-    new_index = np.cumsum(used_points) - 1
-    point_ids = all_ids[used_points]
-    point_role = roles[used_points]
-    obs_point = new_index[obs_point[keep_obs]]
-    obs_image = obs_image[keep_obs]
-    kept = np.flatnonzero(keep_obs)
-    control_sigma = control_sigma[used_points]
-
-    # Focal-plane observations (mm) and their sigmas.
-    obs_camera = image_camera[obs_image]
-    pixel_size = np.array([c.pixel_size_mm for c in cameras])[obs_camera]
-    xy_mm = np.empty((len(kept), 2))
-    for ci, camera in enumerate(cameras):  # loop over cameras (few), vectorised inside
-        sel = obs_camera == ci
-        xy_mm[sel] = camera.pixel_to_focal_plane(obs.col_row[kept][sel])
-    sigma_px = np.where(np.isfinite(obs.sigma_px[kept]), obs.sigma_px[kept], block.default_image_sigma_px)
-    sigma_mm = (sigma_px * pixel_size)[:, None] * np.ones((1, 2))
-
-    # Additional parameters: which set each camera uses.
-    ap_models = [block.cameras[c].additional_parameter_model() for c in camera_ids]
-    distinct = []
-    for model in ap_models:
-        if model is not None and all(model.key != m.key for m in distinct):
-            distinct.append(model)
-    ap_size = max([m.n_parameters for m in distinct], default=0)
-    geometries = [block.cameras[c].focal_plane_geometry for c in camera_ids]
-    ap_internal = np.zeros((len(cameras), max(ap_size, 1)))
-    ap_free = np.zeros((len(cameras), max(ap_size, 1)), dtype=bool)
-    ap_prior = np.full((len(cameras), max(ap_size, 1)), np.inf)
-    for ci, (model, geometry) in enumerate(zip(ap_models, geometries)):
-        if model is None:
-            continue
-        values, sigma = block.cameras[camera_ids[ci]].additional_parameters()
-        factor = model.conventional_factor(geometry)
-        n = model.n_parameters
-        ap_internal[ci, :n] = values / factor
-        free, prior = _sigma_parts(sigma)
-        ap_free[ci, :n] = free
-        ap_prior[ci, :n] = prior / factor
-    xy_mm, known = _known_corrections(block, camera_ids, cameras, obs_camera, obs_image, xy_mm)
-    # The approximate points are intersected from coordinates corrected with the given values.
-    xy_for_intersection = xy_mm.copy()
-    for ci, (model, geometry) in enumerate(zip(ap_models, geometries)):
-        sel = obs_camera == ci
-        if model is not None and np.any(sel) and np.any(ap_internal[ci]):
-            xy_for_intersection[sel] += model.correction(
-                xy_mm[sel], [cameras[ci].focal_length_mm, *cameras[ci].principal_point_mm], ap_internal[ci, : model.n_parameters], geometry
-            )
-
-    problem = Problem()
-    # Interior orientation (f, x0, y0) per camera.
-    interior_sigma = np.array([block.cameras[c].interior_sigma_mm for c in camera_ids], dtype=float).reshape(-1, 3)
-    interior_free, interior_prior = sigma_parts(interior_sigma)
-    interior = np.array([[c.focal_length_mm, *c.principal_point_mm] for c in cameras])
-    problem.add_parameter_set(ParameterSet("interior", Euclidean(3), interior, interior_free, ids=camera_ids))
-
-    # Exterior orientation.
-    position_free, position_prior = sigma_parts(images.position_sigma)
-    attitude_sigma = np.asarray(images.opk_sigma_rad, dtype=float)
-    attitude_fixed = np.all(attitude_sigma == 0, axis=1)
-    attitude_prior = np.where(attitude_sigma > 0, attitude_sigma, np.inf)
-    attitude_prior = np.where((attitude_sigma == 0) & ~attitude_fixed[:, None], NEAR_FIXED_ANGLE_RAD, attitude_prior)
-    eo_free = np.hstack([position_free, np.repeat(~attitude_fixed[:, None], 3, axis=1)])
-    eo_values = PoseOPK.from_opk(images.position, images.opk_rad)
-    problem.add_parameter_set(ParameterSet("eo", PoseOPK(), eo_values, eo_free, ids=list(images.ids)))
-
-    # Points: approximate coordinates, by intersection where not given.
-    xyz = np.full((len(point_ids), 3), np.nan)
-    given = np.flatnonzero(point_role == "control")
-    gp_index = {str(p): k for k, p in enumerate(gp.ids)}
-    xyz[given] = gp.xyz[[gp_index[str(p)] for p in point_ids[given]]]
-    rotations = eo_values[:, 3:12].reshape(-1, 3, 3)
-    inter = intersect_points(
-        obs_point,
-        xy_for_intersection,
-        eo_values[:, 0:3],
-        rotations,
-        np.array([c.focal_length_mm for c in cameras])[image_camera],
-        np.array([c.principal_point_mm for c in cameras])[image_camera],
-        sigma_mm=sigma_mm[:, 0],
-        n_points=len(point_ids),
-        image_index=obs_image,
-        iterations=0,  # approximate values: the linear closest point of the rays is close enough for LM
-    )
-    need = np.isnan(xyz[:, 0])
-    failed = need & ~inter.usable
-    if np.any(failed):
-        names = ", ".join(str(p) for p in point_ids[failed][:10])
-        raise NotSolvableError(
-            f"{int(failed.sum())} point(s) cannot be intersected from the approximate exterior orientation "
-            f"(parallel rays or behind the camera): {names}"
-        )
-    xyz[need] = inter.xyz[need]
-    point_free, point_prior = sigma_parts(control_sigma)
-    problem.add_parameter_set(ParameterSet("points", Euclidean(3), xyz, point_free, eliminate=True, ids=point_ids))
-
-    # P1: image coordinates.
-    if distinct:
-        problem.add_parameter_set(ParameterSet("self_calibration", Euclidean(ap_size), ap_internal, ap_free, ids=camera_ids))
-        selector = np.zeros((len(cameras), len(distinct)))
-        for ci, model in enumerate(ap_models):
-            if model is not None:
-                selector[ci, [m.key for m in distinct].index(model.key)] = 1.0
-        format_data = np.array([g.as_array() for g in geometries])
-        kind = frame_collinearity_ap_kind(distinct, ap_size)
-        sets = ["eo", "interior", "self_calibration", "points"]
-        indices = [obs_image, obs_camera, obs_camera, obs_point]
-        data = np.hstack([xy_mm, format_data[obs_camera], selector[obs_camera]])
-    else:
-        kind = frame_collinearity_kind()
-        sets = ["eo", "interior", "points"]
-        indices = [obs_image, obs_camera, obs_point]
-        data = xy_mm
-    problem.add_residual_group(
-        ResidualGroup(
-            "image_points",
-            kind,
-            sets,
-            indices,
-            data,
-            sigma_mm,
-            labels={"point": point_ids[obs_point], "image": np.asarray(images.ids, dtype=str)[obs_image]},
-            robust=True,
-        )
-    )
-    # P2: GNSS/IMU exterior orientation observations.
-    eo_prior_sigma = np.hstack([position_prior, attitude_prior])
-    observed_eo = np.flatnonzero(np.any(np.isfinite(eo_prior_sigma), axis=1))
-    if len(observed_eo):
-        problem.add_residual_group(
-            ResidualGroup(
-                "eo_observations",
-                pose_prior_kind(),
-                ["eo"],
-                [observed_eo],
-                np.hstack([images.position, images.opk_rad])[observed_eo],
-                eo_prior_sigma[observed_eo],
-                labels={"image": np.asarray(images.ids, dtype=str)[observed_eo]},
-            )
-        )
-    # P3: control point coordinates.
-    observed_points = np.flatnonzero(np.any(np.isfinite(point_prior), axis=1))
-    if len(observed_points):
-        problem.add_residual_group(
-            ResidualGroup(
-                "control_points",
-                euclidean_prior_kind(3),
-                ["points"],
-                [observed_points],
-                xyz[observed_points],
-                point_prior[observed_points],
-                labels={"point": point_ids[observed_points]},
-            )
-        )
-    # Interior orientation as observations (second algorithm).
-    observed_cameras = np.flatnonzero(np.any(np.isfinite(interior_prior), axis=1))
-    if len(observed_cameras):
-        problem.add_residual_group(
-            ResidualGroup(
-                "interior_observations",
-                euclidean_prior_kind(3),
-                ["interior"],
-                [observed_cameras],
-                interior[observed_cameras],
-                interior_prior[observed_cameras],
-                labels={"camera": [camera_ids[i] for i in observed_cameras]},
-            )
-        )
-    # Additional parameters as observations.
-    observed_ap = np.flatnonzero(np.any(np.isfinite(ap_prior), axis=1)) if distinct else np.zeros(0, dtype=int)
-    if len(observed_ap):
-        problem.add_residual_group(
-            ResidualGroup(
-                "self_calibration_observations",
-                euclidean_prior_kind(ap_size),
-                ["self_calibration"],
-                [observed_ap],
-                ap_internal[observed_ap],
-                ap_prior[observed_ap, :ap_size],
-                labels={"camera": [camera_ids[i] for i in observed_ap]},
-            )
-        )
+    ``extra_components``: further image components of the block (satellite images beside the
+    frame images, :mod:`pushbroom.satellite.adjustment`); a block of those alone has no frame images.
+    """
+    frame = FrameImages(block) if len(block.images) else None
+    components = ([frame] if frame is not None else []) + list(extra_components)
+    assembly = assemble(block.ground_points, components)
+    points = assembly.points
+    empty = np.zeros(0, dtype=np.int64)
     return FrameBundle(
         block=block,
-        problem=problem,
-        camera_ids=camera_ids,
-        cameras=cameras,
-        point_ids=point_ids,
-        point_role=point_role,
-        observation_image=obs_image,
-        observation_point=obs_point,
-        kept_observations=kept,
-        ignored_points=ignored,
-        control_index=np.flatnonzero(point_role == "control"),
-        check_index=np.flatnonzero(point_role == "check"),
-        ap_models=ap_models,
-        known_corrections=known,
+        problem=assembly.problem,
+        camera_ids=frame.camera_ids if frame else [],
+        cameras=frame.cameras if frame else [],
+        point_ids=points.ids,
+        point_role=points.role,
+        observation_image=frame.obs_image if frame else empty,
+        observation_point=frame.obs_point if frame else empty,
+        kept_observations=frame.kept if frame else empty,
+        ignored_points=points.ignored,
+        control_index=points.control_index,
+        check_index=points.check_index,
+        ap_models=frame.ap_models if frame else [],
+        known_corrections=frame.known if frame else {},
+        assembly=assembly,
     )
 
 
@@ -537,10 +446,6 @@ def redundancy_of(problem: Problem) -> int:
     return rows - unknowns
 
 
-# The earlier private names, kept for code that imported them.
-_sigma_parts = sigma_parts
-_redundancy = redundancy_of
-_opk_covariance = opk_covariance
 
 
 def undetermined_points(problem: Problem, image_groups: list, candidates) -> np.ndarray:

@@ -39,16 +39,13 @@ import numpy as np
 
 from frame.adjustment.covariance import MAX_DENSE_REDUCED, cofactors
 from frame.adjustment.manifolds import Euclidean, PoseOPK
-from frame.adjustment.priors import euclidean_prior_kind, pose_prior_kind
+from frame.adjustment.priors import euclidean_prior_kind
 from frame.adjustment.problem import ParameterSet, Problem, ResidualGroup
 from frame.adjustment.reliability import redundancy_numbers, w_statistics
 from frame.adjustment.statistics import difference_table
-from frame.bundle import (NEAR_FIXED_ANGLE_RAD, BundleOptions, opk_covariance, refuse_without_observations, sigma_parts,
-                          solve_and_snoop)
-from frame.bundle_residuals import frame_collinearity_kind
-from frame.camera import FrameCamera
+from frame.bundle import BundleOptions, FrameImages, opk_covariance, solve_and_snoop
+from frame.components import ImageComponent, IntersectionRays, assemble, positions_of, sigma_parts
 from frame.errors import InputError, NotSolvableError
-from frame.intersection import intersect_points
 from frame.rotation import opk_from_rotation
 from frame.self_calibration.analysis import self_calibration_analysis
 
@@ -98,6 +95,8 @@ class LinescanBundle:
     ignored_points: list
     #: (sensor id, line id) of every block of ``line_calibration`` (empty without self-calibration).
     line_keys: list = field(default_factory=list)
+    #: The components the problem was assembled from (:func:`frame.components.assemble`).
+    assembly: object = None
 
     @property
     def control_index(self):
@@ -108,23 +107,11 @@ class LinescanBundle:
         return np.flatnonzero(self.point_role == "check")
 
 
-def _index_of(names: np.ndarray, keys, what: str) -> np.ndarray:
-    """Position of every key in ``names`` (vectorised: sort and search); unknown keys raise."""
-    names = np.asarray(names, dtype=str)
-    keys = np.asarray(keys, dtype=str)
-    order = np.argsort(names)
-    position = np.clip(np.searchsorted(names[order], keys), 0, max(len(names) - 1, 0))
-    found = names[order][position] == keys if len(names) else np.zeros(len(keys), bool)
-    if not np.all(found):
-        raise InputError(f"{what}: unknown id {str(keys[~found][0])!r}")
-    return order[position].astype(np.int64)
-
-
 def _line_observations(block):
     images = block.images
     obs = block.observations
-    obs_image = _index_of(images.ids, obs.image_ids, "image observation of a pushbroom image")
-    image_strip = _index_of([s.id for s in block.strips], images.strip_ids, "strip of a pushbroom image")
+    obs_image = positions_of(images.ids, obs.image_ids, "image observation of a pushbroom image")
+    image_strip = positions_of([s.id for s in block.strips], images.strip_ids, "strip of a pushbroom image")
     xy = np.empty((len(obs), 2))
     t = np.empty(len(obs))
     pixel = np.empty(len(obs))
@@ -169,171 +156,104 @@ def image_motion_rate(model, strip_index, time_s, half_period_s, focal_mm, xyz) 
 WEIGHT_UPDATE_TOLERANCE = 1e-6
 
 
-def build_linescan_bundle(block) -> LinescanBundle:
-    """Parameter sets and residual groups of a pushbroom (and frame) block, with starting values."""
-    sensor_ids = list(block.sensors)
-    sensors = [block.sensors[s] for s in sensor_ids]
-    sensor_of = {s: i for i, s in enumerate(sensor_ids)}
-    model = make_trajectory_model(block.trajectory, block.strips, sensor_ids)
-    obs_image, obs_strip, xy_mm, obs_t, pixel, line_period, sigma_px = _line_observations(block)
-    obs_sensor = np.array([sensor_of[str(s)] for s in block.images.sensor_ids], dtype=np.int64)[obs_image]
+class LineImages(ImageComponent):
+    """The line images of a pushbroom block as a component (:mod:`frame.components`).
 
-    frame = block.frame
-    frame_point_ids = np.asarray(frame.observations.point_ids, dtype=str) if frame is not None else np.zeros(0, str)
-    gp = block.ground_points
-    observed = np.concatenate([np.asarray(block.observations.point_ids, dtype=str), frame_point_ids])
-    unique, first = np.unique(observed, return_index=True)
-    ordered = unique[np.argsort(first)]
-    tie_ids = ordered[~np.isin(ordered, np.asarray(gp.ids, dtype=str))]
-    all_ids = np.concatenate([np.asarray(gp.ids, dtype=str), tie_ids])
-    roles = np.concatenate([np.asarray(gp.role, dtype=str), np.full(len(tie_ids), "tie")])
-    obs_point_all = _index_of(all_ids, observed, "image observation")
-    n_line = len(block.observations)
-    rays = np.bincount(obs_point_all, minlength=len(all_ids))
-    control_sigma = np.full((len(all_ids), 3), np.nan)
-    control_sigma[: len(gp)] = np.where((np.asarray(gp.role) == "control")[:, None], gp.sigma, np.nan)
-    fully_observed = np.all(np.isfinite(control_sigma) & (control_sigma >= 0), axis=1)
-    usable = (rays >= 2) | fully_observed
-    ignored = [str(all_ids[i]) for i in np.flatnonzero(~usable & (rays > 0))]
-    used = usable & ((rays > 0) | fully_observed)
-    new_index = np.cumsum(used) - 1
-    point_ids, point_role, control_sigma = all_ids[used], roles[used], control_sigma[used]
-    keep_all = usable[obs_point_all]
-    obs_point_all = new_index[obs_point_all]
-    keep_line = keep_all[:n_line]
-    refuse_without_observations(int(keep_line.sum()), n_line, ignored, "image_points.csv (line images)")
-    line_kept = np.flatnonzero(keep_line)
-    line_point = obs_point_all[:n_line][keep_line]
+    The trajectory model's parameter sets and groups (:meth:`add_to_problem` of the model), the
+    calibration sets of sensors with ``self_calibration`` and the group ``linescan_image_points``
+    (module docstring).
+    """
 
-    problem = Problem()
-    model.add_to_problem(problem)
-    # Initial poses of the line observations from the model's starting values.
-    strip_k, t_k = obs_strip[line_kept], obs_t[line_kept]
-    position, rotation = _model_poses(model, strip_k, t_k)
-    focal = np.array([s.focal_length_mm for s in sensors])[obs_sensor[line_kept]]
-    principal = np.array([s.principal_point_mm for s in sensors])[obs_sensor[line_kept]]
-    xy_k = xy_mm[line_kept]
-    sigma_y = sigma_px[line_kept] * pixel[line_kept]
+    image_groups = [LINE_GROUP]
 
-    # Frame part (as frame.bundle builds it).
+    def __init__(self, block):
+        self.block = block
+        self.sensor_ids = list(block.sensors)
+        self.sensors = [block.sensors[s] for s in self.sensor_ids]
+        sensor_of = {s: i for i, s in enumerate(self.sensor_ids)}
+        self.model = make_trajectory_model(block.trajectory, block.strips, self.sensor_ids)
+        (self.obs_image_all, self.obs_strip_all, self.xy_all, self.t_all, self.pixel_all, self.period_all,
+         self.sigma_px_all) = _line_observations(block)
+        self.obs_sensor_all = np.array([sensor_of[str(s)] for s in block.images.sensor_ids],
+                                       dtype=np.int64)[self.obs_image_all]
+        self.line_keys = []
+
+    def observed_point_ids(self):
+        return np.asarray(self.block.observations.point_ids, dtype=str)
+
+    def add_parameter_sets(self, problem, keep):
+        self.model.add_to_problem(problem)
+        self.kept = kept = np.flatnonzero(keep)
+        self.strip_k, self.t_k = self.obs_strip_all[kept], self.t_all[kept]
+        # Initial poses of the line observations from the model's starting values.
+        self.position, self.rotation = _model_poses(self.model, self.strip_k, self.t_k)
+        sensor_k = self.obs_sensor_all[kept]
+        self.focal = np.array([s.focal_length_mm for s in self.sensors])[sensor_k]
+        self.principal = np.array([s.principal_point_mm for s in self.sensors])[sensor_k]
+        self.sigma_y = self.sigma_px_all[kept] * self.pixel_all[kept]
+
+    def intersection_rays(self):
+        return IntersectionRays(self.xy_all[self.kept], self.position, self.rotation, self.focal, self.principal,
+                                self.sigma_y)
+
+    def add_observations(self, problem, points, point_index):
+        block, sensors, model, kept = self.block, self.sensors, self.model, self.kept
+        obs_image = self.obs_image_all[kept]
+        sensor_k = self.obs_sensor_all[kept]
+        sigma_px = self.sigma_px_all[kept]
+        half_period = 0.5 * self.period_all[kept]
+        xyz = problem.parameter_sets["points"].values[point_index]
+        rate = image_motion_rate(model, self.strip_k, self.t_k, half_period, self.focal, xyz)
+        sigma_x = sigma_px * np.abs(rate)
+        manifolds, set_names, indices, pose_data = model.image_inputs(self.strip_k, self.t_k)
+        interior_k = np.array([s.interior() for s in sensors])[sensor_k]
+        if any(s.self_calibration for s in sensors):
+            self.line_keys, obs_line = _add_calibration_sets(problem, block, self.sensor_ids)
+            obs_line = obs_line[obs_image]
+            line_of = [block.sensors[sid].lines[lid] for sid, lid in self.line_keys]
+            x_line = np.array([line.x_mm for line in line_of])[obs_line]
+            y_offset = np.array([line.y_offset_mm for line in line_of])[obs_line]
+            half = np.array([s.half_length_mm for s in sensors])[sensor_k]
+            eta = np.empty(len(kept))
+            for k in np.unique(sensor_k):
+                sel = sensor_k == k
+                eta[sel] = sensors[k].detector_mm(block.observations.col_row[kept[sel], 0])
+            kind = linescan_calibrated_collinearity_kind(model, manifolds)
+            sets = [*set_names, LINE_SET, SENSOR_SET, "points"]
+            indices = [*indices, obs_line, sensor_k, point_index]
+            data = np.hstack([pose_data, interior_k, np.stack([x_line, y_offset, eta, half], axis=1)])
+        else:
+            kind = linescan_collinearity_kind(model, manifolds)
+            sets = [*set_names, "points"]
+            indices = [*indices, point_index]
+            data = np.hstack([pose_data, interior_k, self.xy_all[kept]])
+        problem.add_residual_group(ResidualGroup(
+            LINE_GROUP, kind, sets, indices, data, np.stack([sigma_x, self.sigma_y], axis=1),
+            labels={"point": points.ids[point_index], "image": np.asarray(block.images.ids, dtype=str)[obs_image]},
+            robust=True))
+        self.line_obs = {"image": obs_image, "strip": self.strip_k, "point": point_index, "time": self.t_k,
+                         "rate_mm_per_row": rate, "pixel": self.pixel_all[kept], "kept": kept, "sigma_px": sigma_px,
+                         "half_period": half_period, "focal": self.focal}
+
+
+def build_linescan_bundle(block, extra_components=()) -> LinescanBundle:
+    """Parameter sets and residual groups of a pushbroom (and frame) block, with starting values.
+
+    ``extra_components``: further image components (satellite images, :mod:`pushbroom.satellite.adjustment`).
+    """
+    lines = LineImages(block)
+    frame = FrameImages(block.frame) if block.frame is not None and len(block.frame.images) else None
+    components = [lines] + ([frame] if frame is not None else []) + list(extra_components)
+    assembly = assemble(block.ground_points, components, failure_note="the GNSS/IMU trajectory")
     frame_obs = None
-    inter_pos, inter_rot, inter_f, inter_pp, inter_xy, inter_sigma, inter_point = (
-        [position], [rotation], [focal], [principal], [xy_k], [sigma_y], [line_point])
     if frame is not None:
-        cameras = [FrameCamera.from_spec(frame.cameras[c]) for c in frame.cameras]
-        camera_ids = list(frame.cameras)
-        camera_of = {c: i for i, c in enumerate(camera_ids)}
-        image_camera = np.array([camera_of[c] for c in frame.images.camera_ids], dtype=np.int64)
-        f_image = _index_of(frame.images.ids, frame.observations.image_ids, "image observation of a frame image")
-        keep_frame = keep_all[n_line:]
-        f_kept = np.flatnonzero(keep_frame)
-        f_point = obs_point_all[n_line:][keep_frame]
-        f_image = f_image[f_kept]
-        f_camera = image_camera[f_image]
-        f_xy = np.empty((len(f_kept), 2))
-        for ci, camera in enumerate(cameras):
-            sel = f_camera == ci
-            f_xy[sel] = camera.pixel_to_focal_plane(frame.observations.col_row[f_kept][sel])
-        f_sigma_px = np.where(np.isfinite(frame.observations.sigma_px[f_kept]), frame.observations.sigma_px[f_kept],
-                              frame.default_image_sigma_px)
-        f_pixel = np.array([c.pixel_size_mm for c in cameras])[f_camera]
-        interior_sigma = np.array([frame.cameras[c].interior_sigma_mm for c in camera_ids], dtype=float).reshape(-1, 3)
-        interior_free, interior_prior = sigma_parts(interior_sigma)
-        interior = np.array([[c.focal_length_mm, *c.principal_point_mm] for c in cameras])
-        problem.add_parameter_set(ParameterSet("interior", Euclidean(3), interior, interior_free, ids=camera_ids))
-        images = frame.images
-        position_free, position_prior = sigma_parts(images.position_sigma)
-        attitude_sigma = np.asarray(images.opk_sigma_rad, dtype=float)
-        attitude_fixed = np.all(attitude_sigma == 0, axis=1)
-        attitude_prior = np.where(attitude_sigma > 0, attitude_sigma, np.inf)
-        attitude_prior = np.where((attitude_sigma == 0) & ~attitude_fixed[:, None], NEAR_FIXED_ANGLE_RAD, attitude_prior)
-        eo_values = PoseOPK.from_opk(images.position, images.opk_rad)
-        eo_free = np.hstack([position_free, np.repeat(~attitude_fixed[:, None], 3, axis=1)])
-        problem.add_parameter_set(ParameterSet("eo", PoseOPK(), eo_values, eo_free, ids=list(images.ids)))
-        frame_obs = {"image": f_image, "camera": f_camera, "point": f_point, "xy": f_xy, "kept": f_kept,
-                     "sigma_mm": (f_sigma_px * f_pixel)[:, None] * np.ones((1, 2)), "pixel": f_pixel,
-                     "camera_ids": camera_ids, "cameras": cameras, "eo_prior": np.hstack([position_prior, attitude_prior])}
-        inter_pos.append(eo_values[f_image, 0:3])
-        inter_rot.append(eo_values[f_image, 3:12].reshape(-1, 3, 3))
-        inter_f.append(interior[f_camera, 0])
-        inter_pp.append(interior[f_camera, 1:3])
-        inter_xy.append(f_xy)
-        inter_sigma.append(frame_obs["sigma_mm"][:, 0])
-        inter_point.append(f_point)
-
-    # Points: given control coordinates, the others by space intersection of all rays.
-    xyz = np.full((len(point_ids), 3), np.nan)
-    gp_index = {str(p): k for k, p in enumerate(gp.ids)}
-    given = np.flatnonzero(point_role == "control")
-    xyz[given] = gp.xyz[[gp_index[str(p)] for p in point_ids[given]]]
-    inter = intersect_points(np.concatenate(inter_point), np.vstack(inter_xy), np.vstack(inter_pos),
-                             np.concatenate(inter_rot), np.concatenate(inter_f), np.vstack(inter_pp),
-                             sigma_mm=np.concatenate(inter_sigma), n_points=len(point_ids),
-                             iterations=0)  # approximate values: the linear closest point is close enough for LM
-    need = np.isnan(xyz[:, 0])
-    failed = need & ~inter.usable
-    if np.any(failed):
-        names = ", ".join(str(p) for p in point_ids[failed][:10])
-        raise NotSolvableError(f"{int(failed.sum())} point(s) cannot be intersected from the GNSS/IMU trajectory "
-                               f"(parallel rays or behind the sensor): {names}")
-    xyz[need] = inter.xyz[need]
-    point_free, point_prior = sigma_parts(control_sigma)
-    problem.add_parameter_set(ParameterSet("points", Euclidean(3), xyz, point_free, eliminate=True, ids=point_ids))
-
-    half_period = 0.5 * line_period[line_kept]
-    rate = image_motion_rate(model, strip_k, t_k, half_period, focal, xyz[line_point])
-    sigma_x = sigma_px[line_kept] * np.abs(rate)
-
-    manifolds, set_names, indices, pose_data = model.image_inputs(strip_k, t_k)
-    image_ids = np.asarray(block.images.ids, dtype=str)
-    interior_k = np.array([s.interior() for s in sensors])[obs_sensor[line_kept]]
-    line_keys = []
-    if any(s.self_calibration for s in sensors):
-        line_keys, obs_line = _add_calibration_sets(problem, block, sensor_ids)
-        obs_line = obs_line[obs_image[line_kept]]
-        sensor_k = obs_sensor[line_kept]
-        line_of = [block.sensors[sid].lines[lid] for sid, lid in line_keys]
-        x_line = np.array([line.x_mm for line in line_of])[obs_line]
-        y_offset = np.array([line.y_offset_mm for line in line_of])[obs_line]
-        half = np.array([s.half_length_mm for s in sensors])[sensor_k]
-        eta = np.empty(len(line_kept))
-        for k in np.unique(sensor_k):
-            sel = sensor_k == k
-            eta[sel] = sensors[k].detector_mm(block.observations.col_row[line_kept[sel], 0])
-        kind = linescan_calibrated_collinearity_kind(model, manifolds)
-        sets = [*set_names, LINE_SET, SENSOR_SET, "points"]
-        indices = [*indices, obs_line, sensor_k, line_point]
-        data = np.hstack([pose_data, interior_k, np.stack([x_line, y_offset, eta, half], axis=1)])
-    else:
-        kind = linescan_collinearity_kind(model, manifolds)
-        sets = [*set_names, "points"]
-        indices = [*indices, line_point]
-        data = np.hstack([pose_data, interior_k, xy_k])
-    problem.add_residual_group(ResidualGroup(
-        LINE_GROUP, kind, sets, indices, data, np.stack([sigma_x, sigma_y], axis=1),
-        labels={"point": point_ids[line_point], "image": image_ids[obs_image[line_kept]]}, robust=True))
-    if frame_obs is not None:
-        problem.add_residual_group(ResidualGroup(
-            FRAME_GROUP, frame_collinearity_kind(), ["eo", "interior", "points"],
-            [frame_obs["image"], frame_obs["camera"], frame_obs["point"]], frame_obs["xy"], frame_obs["sigma_mm"],
-            labels={"point": point_ids[frame_obs["point"]],
-                    "image": np.asarray(frame.images.ids, dtype=str)[frame_obs["image"]]}, robust=True))
-        prior = frame_obs["eo_prior"]
-        observed_eo = np.flatnonzero(np.any(np.isfinite(prior), axis=1))
-        if len(observed_eo):
-            problem.add_residual_group(ResidualGroup(
-                "eo_observations", pose_prior_kind(), ["eo"], [observed_eo],
-                np.hstack([frame.images.position, frame.images.opk_rad])[observed_eo], prior[observed_eo]))
-    observed_points = np.flatnonzero(np.any(np.isfinite(point_prior), axis=1))
-    if len(observed_points):
-        problem.add_residual_group(ResidualGroup(
-            "control_points", euclidean_prior_kind(3), ["points"], [observed_points], xyz[observed_points],
-            point_prior[observed_points], labels={"point": point_ids[observed_points]}))
-    line_obs = {"image": obs_image[line_kept], "strip": strip_k, "point": line_point, "time": t_k,
-                "rate_mm_per_row": rate, "pixel": pixel[line_kept], "kept": line_kept,
-                "sigma_px": sigma_px[line_kept], "half_period": half_period, "focal": focal}
-    return LinescanBundle(block, problem, model, sensor_ids, point_ids, point_role, line_obs, frame_obs, ignored,
-                          line_keys)
+        pixel = np.array([c.pixel_size_mm for c in frame.cameras])[frame.obs_camera]
+        frame_obs = {"image": frame.obs_image, "camera": frame.obs_camera, "point": frame.obs_point, "xy": frame.xy_mm,
+                     "kept": frame.kept, "sigma_mm": frame.sigma_mm, "pixel": pixel, "camera_ids": frame.camera_ids,
+                     "cameras": frame.cameras, "eo_prior": frame.eo_prior}
+    points = assembly.points
+    return LinescanBundle(block, assembly.problem, lines.model, lines.sensor_ids, points.ids, points.role, lines.line_obs,
+                          frame_obs, points.ignored, lines.line_keys, assembly=assembly)
 
 
 def _add_calibration_sets(problem, block, sensor_ids):

@@ -192,11 +192,11 @@ def test_the_result_does_not_depend_on_the_starting_points(acceptance, acceptanc
     solution must give the same adjustment; the weights in the solved problem are those of the
     adjusted points.
     """
-    import pushbroom.linescan.bundle as bundle_module
+    import frame.components as components
     from pushbroom.linescan.bundle import image_motion_rate
 
-    plain = bundle_module.intersect_points
-    monkeypatch.setattr(bundle_module, "intersect_points", lambda *a, **k: plain(*a, **{**k, "iterations": 5}))
+    plain = components.intersect_points
+    monkeypatch.setattr(components, "intersect_points", lambda *a, **k: plain(*a, **{**k, "iterations": 5}))
     other = adjust_linescan_block(acceptance.block)
     assert other.summary.final_cost == pytest.approx(acceptance_result.summary.final_cost, rel=1e-8)
     np.testing.assert_allclose(other.points_xyz, acceptance_result.points_xyz, rtol=0, atol=1e-6)  # metres
