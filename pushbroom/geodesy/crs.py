@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 import pyproj
@@ -37,6 +38,7 @@ __all__ = [
     "WGS84",
     "ecef_from_geodetic",
     "geodetic_from_ecef",
+    "geodetic_from_ecef_sx",
     "enu_from_ecef_rotation",
     "ComputationFrame",
     "BODY_FIXED",
@@ -148,7 +150,7 @@ def geodetic_from_ecef(xyz_m, ellipsoid: Ellipsoid = WGS84):
     Latitude by fixed-point iteration of tan(lat) = (Z + e^2 N sin(lat)) / p started from
     Bowring's parametric latitude; five iterations reach 1e-15 rad from the surface to
     geostationary height.  Height h = p / cos(lat) - N, or Z / sin(lat) - N (1 - e^2) near
-    the poles.
+    the poles.  :func:`geodetic_from_ecef_sx` is the same formula for CasADi.
 
     Parameters
     ----------
@@ -159,20 +161,35 @@ def geodetic_from_ecef(xyz_m, ellipsoid: Ellipsoid = WGS84):
     lon_deg, lat_deg, h_m : ndarray, shape ``(...)``
     """
     xyz = np.asarray(xyz_m, dtype=float)
-    x, y, z = xyz[..., 0], xyz[..., 1], xyz[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return _geodetic(xyz[..., 0], xyz[..., 1], xyz[..., 2], ellipsoid, _NUMPY_MATH)
+
+
+def geodetic_from_ecef_sx(x, y, z, ellipsoid: Ellipsoid = WGS84):
+    """CasADi form of :func:`geodetic_from_ecef`: (lon deg, lat deg, h m) of SX coordinates."""
+    import casadi as ca
+
+    return _geodetic(x, y, z, ellipsoid, SimpleNamespace(atan2=ca.atan2, sqrt=ca.sqrt, sin=ca.sin, cos=ca.cos,
+                                                         fabs=ca.fabs, where=ca.if_else))
+
+
+_NUMPY_MATH = SimpleNamespace(atan2=np.arctan2, sqrt=np.sqrt, sin=np.sin, cos=np.cos, fabs=np.abs, where=np.where)
+
+
+def _geodetic(x, y, z, ellipsoid: Ellipsoid, m):
+    """The formula of :func:`geodetic_from_ecef` on the functions of ``m`` (numpy or CasADi)."""
     a, b, e2 = ellipsoid.a_m, ellipsoid.b_m, ellipsoid.e2
     ep2 = e2 / (1.0 - e2)
-    p = np.hypot(x, y)
-    beta = np.arctan2(a * z, b * p)
-    lat = np.arctan2(z + ep2 * b * np.sin(beta) ** 3, p - e2 * a * np.cos(beta) ** 3)
+    p = m.sqrt(x * x + y * y)
+    beta = m.atan2(a * z, b * p)
+    lat = m.atan2(z + ep2 * b * m.sin(beta) ** 3, p - e2 * a * m.cos(beta) ** 3)
     for _ in range(5):
-        n = a / np.sqrt(1.0 - e2 * np.sin(lat) ** 2)
-        lat = np.arctan2(z + e2 * n * np.sin(lat), p)
-    n = a / np.sqrt(1.0 - e2 * np.sin(lat) ** 2)
-    cos_lat, sin_lat = np.cos(lat), np.sin(lat)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        h = np.where(np.abs(cos_lat) > 0.1, p / cos_lat - n, z / sin_lat - n * (1.0 - e2))
-    return np.degrees(np.arctan2(y, x)), np.degrees(lat), h
+        n = a / m.sqrt(1.0 - e2 * m.sin(lat) ** 2)
+        lat = m.atan2(z + e2 * n * m.sin(lat), p)
+    n = a / m.sqrt(1.0 - e2 * m.sin(lat) ** 2)
+    cos_lat, sin_lat = m.cos(lat), m.sin(lat)
+    h = m.where(m.fabs(cos_lat) > 0.1, p / cos_lat - n, z / sin_lat - n * (1.0 - e2))
+    return m.atan2(y, x) * (180.0 / np.pi), lat * (180.0 / np.pi), h
 
 
 def enu_from_ecef_rotation(lon_deg, lat_deg):
