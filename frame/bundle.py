@@ -26,7 +26,7 @@ adjusted coordinates are compared with the given ones afterwards.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -50,7 +50,7 @@ from .systematic_errors import earth_curvature_correction, refraction_correction
 
 __all__ = ["BundleOptions", "FrameBundle", "FrameImages", "BundleResult", "build_bundle", "adjust_block", "check_datum",
            "data_snooping", "sigma_parts", "refuse_without_observations", "redundancy_of", "opk_covariance",
-           "NEAR_FIXED_ANGLE_RAD"]
+           "solve_and_snoop", "solve_components", "check_control_datum", "NEAR_FIXED_ANGLE_RAD"]
 
 #: Sigma used where an attitude angle is fixed (0) but the other angles are not: a rotation
 #: vector increment cannot hold a single Euler angle, so such an angle is a very tight observation.
@@ -130,6 +130,7 @@ class FrameImages(ImageComponent):
     """
 
     image_groups = ["image_points"]
+    name = "frame"
 
     def __init__(self, block: FrameBlock):
         self.block = block
@@ -419,6 +420,9 @@ class BundleResult:
     #: Points data snooping took out (dicts ``point``, ``reason``); their rows of ``points_xyz``
     #: and ``points_sigma`` are nan.
     dropped_points: list = field(default_factory=list)
+    #: Results of the block's other image components by name (``"satellite"``:
+    #: :class:`pushbroom.satellite.adjustment.SatelliteResult`).
+    components: dict = field(default_factory=dict)
 
 
 def opk_covariance(rotations: np.ndarray, tangent_cov: np.ndarray) -> np.ndarray:
@@ -563,8 +567,34 @@ def solve_and_snoop(problem: Problem, options: BundleOptions, image_groups: list
     return structure, summary, blunders, redundancy, lin, sigma0, dropped
 
 
+def solve_components(problem: Problem, options: BundleOptions, image_groups: list, components: list):
+    """:func:`solve_and_snoop`, then once more where a component's data changed at the solution.
+
+    Some data are evaluated at approximate values (the along-track sigmas of line images, the
+    refraction displacements of satellite images): each component re-evaluates them at the
+    adjusted values (:meth:`frame.components.ImageComponent.refresh`), and where any changed the
+    block is solved again from there, so that the result does not depend on the start.  The
+    returned summary covers both solutions; blunders and dropped points are those of both.
+    """
+    structure, summary, blunders, redundancy, lin, sigma0, dropped = solve_and_snoop(problem, options, image_groups)
+    changed = [c.refresh(problem) for c in components]  # every component refreshes, not only the first
+    if not any(changed):
+        return structure, summary, blunders, redundancy, lin, sigma0, dropped
+    first = summary
+    structure, summary, more, redundancy, lin, sigma0, more_dropped = solve_and_snoop(problem, options, image_groups)
+    summary = replace(
+        summary, iterations=first.iterations + summary.iterations, initial_cost=first.initial_cost,
+        cost_history=list(first.cost_history) + list(summary.cost_history),
+        seconds={k: first.seconds.get(k, 0.0) + v for k, v in summary.seconds.items()})
+    return structure, summary, blunders + more, redundancy, lin, sigma0, dropped + more_dropped
+
+
 def adjust_block(block: FrameBlock, options: BundleOptions | None = None, bundle: FrameBundle | None = None) -> BundleResult:
     """Adjust a frame block: build, check the datum, solve, snoop, and compute the statistics.
+
+    A block with satellite images (``block.satellite``) is built with their component
+    (``build_bundle(block, [SatelliteImagesComponent(...)])``, which
+    :func:`pushbroom.block_adjustment.adjust_project_block` does) and passed as ``bundle``.
 
     Raises
     ------
@@ -573,61 +603,44 @@ def adjust_block(block: FrameBlock, options: BundleOptions | None = None, bundle
     """
     options = options or BundleOptions.from_settings(block.settings)
     started = time.perf_counter()
-    bundle = bundle or build_bundle(block)
-    check_datum(bundle)
+    if bundle is None:
+        if getattr(block, "satellite", None) is not None:
+            raise InputError("adjust_block: this block has satellite images; build its bundle with their component "
+                             "(pushbroom.block_adjustment.adjust_project_block does) and pass it as bundle")
+        bundle = build_bundle(block)
     problem = bundle.problem
-    group_index = [g.name for g in problem.residual_groups].index("image_points")
-    image_group = problem.residual_groups[group_index]
-    structure, summary, blunders, redundancy, lin, sigma0, dropped = solve_and_snoop(problem, options, [group_index])
+    components = bundle.assembly.components
+    has_frame = "eo" in problem.parameter_sets
+    if has_frame:
+        check_datum(bundle)
+    else:
+        check_control_datum(problem, "a block of satellite images")
+    image_groups = bundle.assembly.image_group_indices()
+    structure, summary, blunders, redundancy, lin, sigma0, dropped = solve_components(
+        problem, options, image_groups, components)
     want_covariance = options.covariance if options.covariance is not None else structure.n_reduced <= MAX_DENSE_REDUCED
+    s0 = sigma0 if np.isfinite(sigma0) else 1.0
+    q = cofactors(structure, lin, options.solver.linear_solver) if want_covariance else None
 
-    def reliability():
-        lin = Linearization(structure, summary.weights)
-        q = cofactors(structure, lin, options.solver.linear_solver)
-        r = redundancy_numbers(structure, lin, q, group_index)
-        return lin, q, r
-
-    eo = problem.parameter_sets["eo"]
     pts = problem.parameter_sets["points"]
-    interior = problem.parameter_sets["interior"]
-    position, opk = PoseOPK.to_opk(eo.values)
-    eo_sigma = np.full((len(eo), 6), np.nan)
     points_sigma = np.full((len(pts), 3), np.nan)
-    interior_sigma = np.full((len(interior), 3), np.nan)
-    w = r = None
-    if want_covariance:
-        lin, q, r = reliability()
-        s0 = sigma0 if np.isfinite(sigma0) else 1.0
-        s_eo = structure.set_index["eo"]
-        tangent = q.reduced_block(s_eo, np.arange(len(eo)))
-        eo_sigma[:, 0:3] = s0 * np.sqrt(np.einsum("nii->ni", tangent[:, 0:3, 0:3]))
-        opk_cov = opk_covariance(eo.values[:, 3:12].reshape(-1, 3, 3), tangent[:, 3:6, 3:6])
-        eo_sigma[:, 3:6] = s0 * np.sqrt(np.maximum(np.einsum("nii->ni", opk_cov), 0.0))
-        s_int = structure.set_index["interior"]
-        interior_sigma = s0 * np.sqrt(np.einsum("nii->ni", q.reduced_block(s_int, np.arange(len(interior)))))
+    if q is not None:
         points_sigma = s0 * np.sqrt(np.maximum(np.einsum("nii->ni", q.points), 0.0))
-        w = w_statistics(lin.raw_residuals[group_index], image_group.sigma, r)
-    self_calibration = _analyse_self_calibration(
-        bundle, structure, q if want_covariance else None, sigma0, redundancy)
     # Zero sigmas of fixed coordinates are exact; dropped points are not determined at all.
-    eo_sigma = np.where(eo.free, eo_sigma, 0.0)
     points_sigma = np.where(pts.free, points_sigma, 0.0)
     points_xyz = pts.values.copy()
     lost = np.array([d["index"] for d in dropped], dtype=np.int64)
     points_sigma[lost] = np.nan
     points_xyz[lost] = np.nan
-    interior_sigma = np.where(interior.free, interior_sigma, 0.0)
 
-    # Residuals in pixels: v = adjusted - measured; col follows x, row runs against y.
-    raw_mm = lin.raw_residuals[group_index]
-    pixel = np.array([c.pixel_size_mm for c in bundle.cameras])[image_group.indices[1]]
-    residuals_px = np.stack([raw_mm[:, 0] / pixel, -raw_mm[:, 1] / pixel], axis=1)
-    active = image_group.active.copy()
-    v_active = residuals_px[active]
-    image_residuals = {
-        "rmse_px": float(np.sqrt(np.mean(v_active**2))) if len(v_active) else 0.0,
-        "max_px": float(np.max(np.abs(v_active))) if len(v_active) else 0.0,
-    }
+    frame = _frame_results(bundle, structure, q, s0, lin) if has_frame else _no_frame_results()
+    extra = {c.name: c.results(problem, structure, q, sigma0, lin) for c in components}
+    extra = {name: value for name, value in extra.items() if value is not None}
+    every_residual = ([frame["residuals_px"][frame["active"]]] if has_frame else []) + [
+        r.residuals_px[r.active] for r in extra.values() if hasattr(r, "residuals_px")]
+    v = np.vstack(every_residual) if every_residual else np.zeros((0, 2))
+    image_residuals = {"rmse_px": float(np.sqrt(np.mean(v**2))) if len(v) else 0.0,
+                       "max_px": float(np.max(np.abs(v))) if len(v) else 0.0}
     gp = block.ground_points
     gp_index = {str(p): k for k, p in enumerate(gp.ids)}
 
@@ -639,9 +652,7 @@ def adjust_block(block: FrameBlock, options: BundleOptions | None = None, bundle
         out = difference_table(pts.values[indices], reference)
         return {"rmse": out["rmse"], "max_abs": out["max_abs"]}
 
-    weights = None
-    if summary.weights is not None and summary.weights[group_index] is not None:
-        weights = summary.weights[group_index]
+    self_calibration = _analyse_self_calibration(bundle, structure, q, sigma0, redundancy) if has_frame else []
     return BundleResult(
         bundle=bundle,
         summary=summary,
@@ -650,26 +661,91 @@ def adjust_block(block: FrameBlock, options: BundleOptions | None = None, bundle
         seconds=time.perf_counter() - started,
         sigma0=sigma0,
         redundancy=int(redundancy),
-        eo_position=position,
-        eo_opk_rad=opk,
-        eo_sigma=eo_sigma,
-        interior=interior.values.copy(),
-        interior_sigma=interior_sigma,
+        eo_position=frame["position"],
+        eo_opk_rad=frame["opk"],
+        eo_sigma=frame["eo_sigma"],
+        interior=frame["interior"],
+        interior_sigma=frame["interior_sigma"],
         points_xyz=points_xyz,
         points_sigma=points_sigma,
-        residuals_px=residuals_px,
-        observation_active=active,
-        w=w,
-        redundancy_numbers=r,
+        residuals_px=frame["residuals_px"],
+        observation_active=frame["active"],
+        w=frame["w"],
+        redundancy_numbers=frame["r"],
         blunders=blunders,
         control=table(bundle.control_index),
         check=table(bundle.check_index),
         image_residuals=image_residuals,
-        robust_weights=weights,
+        robust_weights=frame["weights"](summary),
         snooping=options.snooping,
         self_calibration=self_calibration,
         dropped_points=[{"point": d["point"], "reason": d["reason"]} for d in dropped],
+        components=extra,
     )
+
+
+def _frame_results(bundle: FrameBundle, structure, q, s0: float, lin) -> dict:
+    """EO, interior orientation with sigmas and the image-point residuals (px), w and r of the frame images."""
+    problem = bundle.problem
+    group_index = [g.name for g in problem.residual_groups].index("image_points")
+    image_group = problem.residual_groups[group_index]
+    eo = problem.parameter_sets["eo"]
+    interior = problem.parameter_sets["interior"]
+    position, opk = PoseOPK.to_opk(eo.values)
+    eo_sigma = np.full((len(eo), 6), np.nan)
+    interior_sigma = np.full((len(interior), 3), np.nan)
+    w = r = None
+    if q is not None:
+        s_eo = structure.set_index["eo"]
+        tangent = q.reduced_block(s_eo, np.arange(len(eo)))
+        eo_sigma[:, 0:3] = s0 * np.sqrt(np.einsum("nii->ni", tangent[:, 0:3, 0:3]))
+        opk_cov = opk_covariance(eo.values[:, 3:12].reshape(-1, 3, 3), tangent[:, 3:6, 3:6])
+        eo_sigma[:, 3:6] = s0 * np.sqrt(np.maximum(np.einsum("nii->ni", opk_cov), 0.0))
+        s_int = structure.set_index["interior"]
+        interior_sigma = s0 * np.sqrt(np.einsum("nii->ni", q.reduced_block(s_int, np.arange(len(interior)))))
+        r = redundancy_numbers(structure, lin, q, group_index)
+        w = w_statistics(lin.raw_residuals[group_index], image_group.sigma, r)
+    # Residuals in pixels: v = adjusted - measured; col follows x, row runs against y.
+    raw_mm = lin.raw_residuals[group_index]
+    pixel = np.array([c.pixel_size_mm for c in bundle.cameras])[image_group.indices[1]]
+
+    def weights(summary):
+        return summary.weights[group_index] if summary.weights is not None else None
+
+    return {"position": position, "opk": opk, "eo_sigma": np.where(eo.free, eo_sigma, 0.0),
+            "interior": interior.values.copy(), "interior_sigma": np.where(interior.free, interior_sigma, 0.0),
+            "residuals_px": np.stack([raw_mm[:, 0] / pixel, -raw_mm[:, 1] / pixel], axis=1),
+            "active": image_group.active.copy(), "w": w, "r": r, "weights": weights}
+
+
+def _no_frame_results() -> dict:
+    """The frame fields of a block without frame images: empty."""
+    return {"position": np.zeros((0, 3)), "opk": np.zeros((0, 3)), "eo_sigma": np.zeros((0, 6)),
+            "interior": np.zeros((0, 3)), "interior_sigma": np.zeros((0, 3)), "residuals_px": np.zeros((0, 2)),
+            "active": np.zeros(0, dtype=bool), "w": None, "r": None, "weights": lambda summary: None}
+
+
+def check_control_datum(problem: Problem, what: str) -> None:
+    """Refuse a block whose datum only control points can fix when it has none in plan or in height.
+
+    For images whose models carry their own position (satellites) the corrections of every image
+    and a common shift of the ground are one defect; at least one control point with observed (or
+    fixed) X and Y and one with Z are needed.  Weaker geometries (one control point for attitude
+    corrections of a single image) are left to the rank check of the normal equations.
+    """
+    points = problem.parameter_sets["points"]
+    known = ~points.free
+    try:
+        group = problem.group("control_points")
+        rows = np.flatnonzero(group.active)
+        np.logical_or.at(known, group.indices[0][rows], np.isfinite(group.sigma[rows]))
+    except KeyError:
+        pass
+    plan, height = int(np.sum(np.all(known[:, :2], axis=1))), int(np.sum(known[:, 2]))
+    if plan < 1 or height < 1:
+        raise NotSolvableError(
+            f"the datum of the block is not fixed: {what} needs at least one control point with X and Y and one "
+            f"with Z (role = control with sigmas in ground_points.csv); found {plan} with X and Y, {height} with Z")
 
 
 _EO_LABELS = ("X_c", "Y_c", "Z_c", "rot_x", "rot_y", "rot_z")

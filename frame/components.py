@@ -135,10 +135,14 @@ class ImageComponent:
     image_groups : list of str
         Names of the component's image-observation groups (data snooping and robust weights run
         over them).
+    name : str
+        Key of its results (:meth:`results`) in the block's result.
     """
 
     observations_file = "image_points.csv"
     image_groups: list = []
+    #: Key of the component's results in the block's result (``BundleResult.components``).
+    name = "images"
 
     def observed_point_ids(self) -> np.ndarray:
         """The point id of every observation read (kept or not)."""
@@ -156,6 +160,21 @@ class ImageComponent:
 
     def add_constraints(self, problem: Problem) -> None:
         """The component's other groups (GNSS/IMU, weighted parameters), after the control points."""
+
+    def refresh(self, problem: Problem) -> bool:
+        """Re-evaluate data that depend on the adjusted values (weights, small corrections).
+
+        Called after a solution; True when something changed enough that the block must be
+        solved again with the new data (:func:`frame.bundle.solve_components`).
+        """
+        return False
+
+    def results(self, problem: Problem, structure, q, sigma0: float, linearization):
+        """The component's own results after the adjustment (None: the block's results say it all).
+
+        ``q`` the cofactors (None without covariances), ``sigma0`` the block's.
+        """
+        return None
 
 
 @dataclass

@@ -30,6 +30,7 @@ __all__ = [
     "rotation_matrix",
     "opk_from_rotation",
     "rotation_from_rotvec",
+    "rotation_from_rotvec_sx",
     "rotvec_from_rotation",
     "rotation_from_quaternion",
     "skew",
@@ -128,6 +129,33 @@ def skew(v):
     out[..., 2, 0] = -v[..., 1]
     out[..., 2, 1] = v[..., 0]
     return out
+
+
+def rotation_from_rotvec_sx(rotvec):
+    """Rodrigues' formula as CasADi SX: the rotation exp([r]x) (3 x 3) of an SX 3-vector r (radians).
+
+    R = I + a [r]x + b [r]x^2 with t = |r|, a = sin(t)/t, b = (1 - cos(t))/t^2, and their series
+    a = 1 - t^2/6 + t^4/120, b = 1/2 - t^2/24 + t^4/720 below t^2 = 1e-8 (where the quotients lose
+    their accuracy; the series is exact there to far below the rounding of the result).  Written
+    element-wise with [r]x^2 = r r^T - t^2 I.  At r = 0 the series branch is taken, so the
+    derivative there is d/dr exp([r]x) = [dr]x: the minimal rotation increment of the solver.
+    """
+    import casadi as ca
+
+    x, y, z = rotvec[0], rotvec[1], rotvec[2]
+    t2 = x * x + y * y + z * z
+    small = t2 < 1e-8
+    t = ca.sqrt(ca.if_else(small, 1.0, t2))  # a finite value in the branch not taken
+    a = ca.if_else(small, 1.0 - t2 / 6.0 + t2 * t2 / 120.0, ca.sin(t) / t)
+    b = ca.if_else(small, 0.5 - t2 / 24.0 + t2 * t2 / 720.0, (1.0 - ca.cos(t)) / (t * t))
+    diagonal = 1.0 - b * t2
+    bxy, bxz, byz = b * x * y, b * x * z, b * y * z
+    ax, ay, az = a * x, a * y, a * z
+    return ca.vertcat(
+        ca.horzcat(diagonal + b * x * x, bxy - az, bxz + ay),
+        ca.horzcat(bxy + az, diagonal + b * y * y, byz - ax),
+        ca.horzcat(bxz - ay, byz + ax, diagonal + b * z * z),
+    )
 
 
 def rotation_from_rotvec(rotvec):

@@ -31,7 +31,7 @@ from frame.rotation import rotation_matrix
 
 from ..linescan.image_model import line_image_model
 from ..linescan.sensor import image_datation
-from ..rpc.fit import fit_rpc
+from ..rpc.fit import fit_rpc, image_border
 
 __all__ = ["AprioriImage", "apriori_images", "height_range", "fit_image_rpc", "ImageRpc"]
 
@@ -131,14 +131,6 @@ class ImageRpc:
     reason: str = ""
 
 
-def _border(width, rows, first_row, across=9, along=33):
-    c = np.linspace(0.0, width - 1.0, across)
-    r = np.linspace(first_row, rows - 1.0, along)
-    col = np.concatenate([c, c, np.zeros(along), np.full(along, width - 1.0)])
-    row = np.concatenate([np.full(across, first_row), np.full(across, rows - 1.0), r, r])
-    return col, row
-
-
 def fit_image_rpc(image: AprioriImage, mapping, heights, **fit_options) -> ImageRpc:
     """Fit an RPC00B to ``image.project`` over its ground box (see the module docstring).
 
@@ -155,7 +147,7 @@ def fit_image_rpc(image: AprioriImage, mapping, heights, **fit_options) -> Image
     if image is None:
         return ImageRpc(None, None, "no a priori exterior orientation (position and angles) in images.csv")
     width, rows, first = image.size
-    col, row = _border(width, rows, first)
+    col, row = image_border(width, rows, first)
     corners = np.vstack([image.localize(col, row, np.full(col.shape, z)) for z in heights])
     corners = corners[np.all(np.isfinite(corners), axis=1)]
     if len(corners) < 4:

@@ -30,8 +30,6 @@ forward differences.
 
 from __future__ import annotations
 
-import dataclasses
-
 import time
 from dataclasses import dataclass, field
 
@@ -43,7 +41,7 @@ from frame.adjustment.priors import euclidean_prior_kind
 from frame.adjustment.problem import ParameterSet, Problem, ResidualGroup
 from frame.adjustment.reliability import redundancy_numbers, w_statistics
 from frame.adjustment.statistics import difference_table
-from frame.bundle import BundleOptions, FrameImages, opk_covariance, solve_and_snoop
+from frame.bundle import BundleOptions, FrameImages, opk_covariance, solve_components
 from frame.components import ImageComponent, IntersectionRays, assemble, positions_of, sigma_parts
 from frame.errors import InputError, NotSolvableError
 from frame.rotation import opk_from_rotation
@@ -165,6 +163,7 @@ class LineImages(ImageComponent):
     """
 
     image_groups = [LINE_GROUP]
+    name = "lines"
 
     def __init__(self, block):
         self.block = block
@@ -234,6 +233,25 @@ class LineImages(ImageComponent):
         self.line_obs = {"image": obs_image, "strip": self.strip_k, "point": point_index, "time": self.t_k,
                          "rate_mm_per_row": rate, "pixel": self.pixel_all[kept], "kept": kept, "sigma_px": sigma_px,
                          "half_period": half_period, "focal": self.focal}
+
+
+    def refresh(self, problem):
+        """The along-track sigmas again, with the image motion at the adjusted points (module docstring).
+
+        They were converted to mm with the motion at the approximate points; where that changes
+        a sigma by more than :data:`WEIGHT_UPDATE_TOLERANCE` (relative) the new ones are set and
+        True returned, so the block is solved again.
+        """
+        obs = self.line_obs
+        group = problem.group(LINE_GROUP)
+        rate = image_motion_rate(self.model, obs["strip"], obs["time"], obs["half_period"], obs["focal"],
+                                 problem.parameter_sets["points"].values[obs["point"]])
+        sigma_x = obs["sigma_px"] * np.abs(rate)
+        if np.max(np.abs(sigma_x / group.sigma[:, 0] - 1.0), initial=0.0) <= WEIGHT_UPDATE_TOLERANCE:
+            return False
+        group.sigma[:, 0] = sigma_x
+        obs["rate_mm_per_row"] = rate
+        return True
 
 
 def build_linescan_bundle(block, extra_components=()) -> LinescanBundle:
@@ -392,6 +410,9 @@ class LinescanResult:
     self_calibration: list = field(default_factory=list)
     #: Points data snooping took out (dicts ``point``, ``reason``); nan in ``points_xyz``, ``points_sigma``.
     dropped_points: list = field(default_factory=list)
+    #: Results of the block's other image components by name (``"satellite"``:
+    #: :class:`pushbroom.satellite.adjustment.SatelliteResult`).
+    components: dict = field(default_factory=dict)
 
     def calibrated_sensors(self) -> dict:
         """{sensor id: LineSensor} with the adjusted focal length and line calibrations (for project/localize)."""
@@ -454,7 +475,10 @@ def adjust_linescan_block(block, options: BundleOptions | None = None, bundle: L
     """
     options = options or BundleOptions.from_settings(block.settings)
     started = time.perf_counter()
-    bundle = bundle or build_linescan_bundle(block)
+    if bundle is None:
+        from ..satellite.adjustment import satellite_components
+
+        bundle = build_linescan_bundle(block, satellite_components(block))
     check_linescan_datum(bundle)
     check_calibration_datum(bundle)
     problem = bundle.problem
@@ -462,27 +486,10 @@ def adjust_linescan_block(block, options: BundleOptions | None = None, bundle: L
     names = [g.name for g in problem.residual_groups]
     line_index = names.index(LINE_GROUP)
     frame_index = names.index(FRAME_GROUP) if FRAME_GROUP in names else None
-    image_groups = [line_index] + ([frame_index] if frame_index is not None else [])
-    structure, summary, blunders, redundancy, lin, sigma0, dropped = solve_and_snoop(problem, options, image_groups)
-    # The along-track sigmas were converted to mm with the image motion at the approximate
-    # points; convert again at the adjusted points and, where that changes them, re-solve, so that
-    # the result does not depend on the starting values.
-    obs = bundle.line_obs
+    image_groups = bundle.assembly.image_group_indices()
+    structure, summary, blunders, redundancy, lin, sigma0, dropped = solve_components(
+        problem, options, image_groups, bundle.assembly.components)
     line_group = problem.residual_groups[line_index]
-    rate = image_motion_rate(model, obs["strip"], obs["time"], obs["half_period"], obs["focal"],
-                             problem.parameter_sets["points"].values[obs["point"]])
-    sigma_x = obs["sigma_px"] * np.abs(rate)
-    if np.max(np.abs(sigma_x / line_group.sigma[:, 0] - 1.0)) > WEIGHT_UPDATE_TOLERANCE:
-        line_group.sigma[:, 0] = sigma_x
-        obs["rate_mm_per_row"] = rate
-        first = summary
-        structure, summary, more, redundancy, lin, sigma0, more_dropped = solve_and_snoop(problem, options, image_groups)
-        blunders = blunders + more
-        dropped = dropped + more_dropped
-        summary = dataclasses.replace(
-            summary, iterations=first.iterations + summary.iterations, initial_cost=first.initial_cost,
-            cost_history=list(first.cost_history) + list(summary.cost_history),
-            seconds={k: first.seconds.get(k, 0.0) + v for k, v in summary.seconds.items()})
     s0 = sigma0 if np.isfinite(sigma0) else 1.0
     want = covariance if covariance is not None else (
         options.covariance if options.covariance is not None else structure.n_reduced <= MAX_DENSE_REDUCED)
@@ -512,6 +519,9 @@ def adjust_linescan_block(block, options: BundleOptions | None = None, bundle: L
         fr = lin.raw_residuals[frame_index]
         frame_px = np.stack([fr[:, 0] / bundle.frame_obs["pixel"], -fr[:, 1] / bundle.frame_obs["pixel"]], axis=1)
         all_v.append(frame_px[problem.residual_groups[frame_index].active])
+    extra = {c.name: c.results(problem, structure, q, sigma0, lin) for c in bundle.assembly.components}
+    extra = {name: value for name, value in extra.items() if value is not None}
+    all_v += [r.residuals_px[r.active] for r in extra.values() if hasattr(r, "residuals_px")]
     v = np.vstack(all_v)
     image_residuals = {"rmse_px": float(np.sqrt(np.mean(v**2))) if len(v) else 0.0,
                        "max_px": float(np.max(np.abs(v))) if len(v) else 0.0}
@@ -556,7 +566,7 @@ def adjust_linescan_block(block, options: BundleOptions | None = None, bundle: L
         snooping=options.snooping,
         robust_weights=summary.weights[line_index] if summary.weights is not None else None,
         line_calibration=line_calibration, focal_length=focal_length, self_calibration=analysis,
-        dropped_points=[{"point": d["point"], "reason": d["reason"]} for d in dropped])
+        dropped_points=[{"point": d["point"], "reason": d["reason"]} for d in dropped], components=extra)
     if frame_index is not None:
         eo = problem.parameter_sets["eo"]
         result.eo_position, result.eo_opk_rad = PoseOPK.to_opk(eo.values)

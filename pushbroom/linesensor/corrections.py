@@ -35,7 +35,8 @@ import numpy as np
 from ..geodesy.crs import WGS84, Ellipsoid, enu_from_ecef_rotation, geodetic_from_ecef
 
 __all__ = ["Corrections", "SPEED_OF_LIGHT_M_S", "standard_pressure_pa", "refraction_displacement_m",
-           "zenith_and_toward", "refraction_column_m", "apparent_from_true", "true_from_apparent"]
+           "zenith_and_toward", "refraction_column_m", "apparent_from_true", "apparent_from_true_sx",
+           "true_from_apparent"]
 
 SPEED_OF_LIGHT_M_S = 299_792_458.0
 GLADSTONE_DALE_M3_KG = 2.26e-4
@@ -103,3 +104,11 @@ def true_from_apparent(apparent_unit, inertial_velocity):
     ub = np.sum(apparent_unit * beta, axis=1, keepdims=True)
     s = ub + np.sqrt(ub ** 2 - np.sum(beta * beta, axis=1, keepdims=True) + 1.0)
     return s * apparent_unit - beta
+
+
+def apparent_from_true_sx(true_unit, inertial_velocity):
+    """CasADi form of :func:`apparent_from_true` for one SX direction (3,) and velocity (3,)."""
+    import casadi as ca
+
+    u = true_unit + inertial_velocity / SPEED_OF_LIGHT_M_S
+    return u / ca.norm_2(u)

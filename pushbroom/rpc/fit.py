@@ -31,7 +31,7 @@ from frame.errors import InputError, NotSolvableError
 
 from .model import RPC, monomials
 
-__all__ = ["fit_rpc", "FitReport", "ground_grid"]
+__all__ = ["fit_rpc", "fit_rpc_to_sensor", "image_border", "FitReport", "ground_grid"]
 
 
 @dataclass(frozen=True)
@@ -202,3 +202,49 @@ def fit_rpc(
         n_check=int(ok.sum()),
     )
     return rpc, report
+
+
+def image_border(width, height, first_row: float = 0.0, across: int = 9, along: int = 33):
+    """(col, row) of points along the border of an image: ``across`` per row edge, ``along`` per column edge."""
+    c = np.linspace(0.0, width - 1.0, across)
+    r = np.linspace(first_row, height - 1.0, along)
+    col = np.concatenate([c, c, np.zeros(along), np.full(along, width - 1.0)])
+    row = np.concatenate([np.full(across, first_row), np.full(across, height - 1.0), r, r])
+    return col, row
+
+
+def fit_rpc_to_sensor(sensor, heights, **fit_options):
+    """An RPC00B fitted to a sensor whose ground coordinates are geodetic (lon deg, lat deg, h m).
+
+    ``sensor`` follows the sensor interface of :mod:`pushbroom.georef.adapters` (``width``,
+    ``height``, ``localize(col, row, h) -> (lon, lat, ok)``, ``project(lon, lat, h) -> (col, row,
+    ok)``), e.g. :class:`pushbroom.georef.adapters.SatelliteSensor`.  The ground box is the image
+    border localised at the lowest and the highest of ``heights`` (padded by 1 % of its extent, so
+    that the RPC also holds just outside the image); :func:`fit_rpc` does the rest.
+
+    Returns
+    -------
+    rpc : RPC
+    report : FitReport
+    """
+    low, high = (float(h) for h in heights)
+    if not (np.isfinite(low) and np.isfinite(high) and high > low):
+        raise InputError(f"heights: expected (h_min, h_max) with h_max > h_min, found {heights!r}")
+    col, row = image_border(sensor.width, sensor.height)
+    lon, lat = [], []
+    for h in (low, high):
+        x, y, ok = sensor.localize(col, row, np.full(col.shape, h))
+        lon.append(np.asarray(x)[ok])
+        lat.append(np.asarray(y)[ok])
+    lon, lat = np.concatenate(lon), np.concatenate(lat)
+    if len(lon) < 4:
+        raise NotSolvableError(f"RPC fit: the image border reaches the ground at only {len(lon)} of {2 * len(col)} "
+                               f"points at heights {low:g} .. {high:g} m; no ground box to fit over")
+    pad_lon, pad_lat = 0.01 * np.ptp(lon), 0.01 * np.ptp(lat)
+    bounds = (lon.min() - pad_lon, lon.max() + pad_lon, lat.min() - pad_lat, lat.max() + pad_lat, low, high)
+
+    def project(lon_deg, lat_deg, h_m):
+        c, r, ok = sensor.project(lon_deg, lat_deg, h_m)
+        return np.where(ok, c, np.nan), np.where(ok, r, np.nan)
+
+    return fit_rpc(project, bounds, width=int(sensor.width), height=int(sensor.height), **fit_options)

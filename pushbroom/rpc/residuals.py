@@ -27,6 +27,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from frame.adjustment.data_layout import DataLayout
 from frame.adjustment.manifolds import Euclidean, Manifold
 from frame.adjustment.problem import ResidualKind, residual_kind
 
@@ -34,6 +35,8 @@ __all__ = [
     "GeodeticPoint",
     "rpc_projection_sx",
     "rpc_image_point_kind",
+    "RPC_FRAME_POINT_DATA",
+    "rpc_frame_point_kind",
     "geodetic_prior_kind",
     "correction_prior_kind",
     "metres_per_degree",
@@ -115,6 +118,39 @@ def rpc_image_point_kind() -> ResidualKind:
         ("rpc_image_point", 2),
         lambda: ResidualKind("rpc_image_point", [Euclidean(N_CORRECTION), GeodeticPoint()], 96, residual),
     )
+
+
+#: Data of one observation of :func:`rpc_frame_point_kind` (the rotation row-major).
+RPC_FRAME_POINT_DATA = DataLayout([
+    ("observed", 2),             # measured (col, row), px
+    ("rpc", 90),                 # RPC.as_vector()
+    ("image_frame", 4),          # correction.image_frame(rpc)
+    ("frame_from_ecef", 9),      # R_fe of the computation frame
+    ("frame_origin", 3),         # o, ECEF, m
+])
+
+
+def rpc_frame_point_kind() -> ResidualKind:
+    """Kind ``rpc_frame_point``: an RPC image point whose ground point lives in a computation frame.
+
+    Inputs (correction 6, point p (3) in the block's east-north-up frame), data
+    :data:`RPC_FRAME_POINT_DATA`.  The point goes to ECEF, X = R_fe^T p + o, to WGS 84 (lon, lat,
+    h) by :func:`pushbroom.geodesy.crs.geodetic_from_ecef_sx` (the RPC's own datum), the longitude
+    taken within 180 degrees of the RPC's longitude offset (images across the antimeridian), and
+    then through the corrected RPC: r = corrected (col, row) - measured (col, row), px.
+    """
+    from ..geodesy.crs import geodetic_from_ecef_sx
+
+    def residual(blocks, data):
+        f = RPC_FRAME_POINT_DATA.fields(data)
+        x = ca.mtimes(ca.reshape(f.frame_from_ecef, 3, 3), blocks[1]) + f.frame_origin  # R^T p: reshape is column-major
+        lon, lat, h = geodetic_from_ecef_sx(x[0], x[1], x[2])
+        lon_off = f.rpc[83]
+        lon = lon_off + ca.fmod(lon - lon_off + 540.0, 360.0) - 180.0
+        return corrected_projection_sx(blocks[0], f.rpc, f.image_frame, ca.vertcat(lon, lat, h)) - f.observed
+
+    return residual_kind(("rpc_frame_point",), lambda: ResidualKind(
+        "rpc_frame_point", [Euclidean(N_CORRECTION), Euclidean(3)], RPC_FRAME_POINT_DATA.size, residual))
 
 
 def geodetic_prior_kind() -> ResidualKind:

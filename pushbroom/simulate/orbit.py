@@ -11,7 +11,7 @@ across track, looking along +z.  Ephemeris and attitude are tabulated on their o
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -23,7 +23,7 @@ from ..linesensor.lines_of_sight import DetectorArray
 from ..linesensor.model import LineSensorModel
 from ..linesensor.trajectories import OrbitTrajectory
 
-__all__ = ["OrbitSpec", "orbit_tables", "simulated_satellite"]
+__all__ = ["OrbitSpec", "orbit_tables", "simulated_satellite", "aimed_at"]
 
 GM_EARTH_M3_S2 = 3.986004418e14
 
@@ -93,3 +93,31 @@ def simulated_satellite(spec: OrbitSpec = OrbitSpec(), corrections: Corrections 
                              spec.principal_distance_mm)
     datation = LineDatation.constant_rate(-(spec.n_rows - 1) / 2 * spec.line_period_s, spec.line_period_s, spec.n_rows)
     return LineSensorModel(datation, detector, trajectory, body=EARTH, corrections=corrections)
+
+
+def aimed_at(spec: OrbitSpec, lon_deg: float, lat_deg: float, iterations: int = 6) -> OrbitSpec:
+    """``spec`` with the orbit moved (argument of latitude and node longitude) so that the image
+    centre (middle column and row) sees the ground point (lon, lat) on the ellipsoid.
+
+    Newton iterations on the two orbit angles with a numerical Jacobian; the views of one target
+    from several pitch or roll angles make a simulated stereo block.
+    """
+    from ..geodesy.crs import geodetic_from_ecef
+
+    def centre(s):
+        model = simulated_satellite(s, Corrections())
+        xyz = model.localize([0.5 * (s.n_cols - 1)], [0.5 * (s.n_rows - 1)], 0.0).xyz
+        lon, lat, _ = geodetic_from_ecef(xyz[0], EARTH.ellipsoid)
+        return np.array([float(lon), float(lat)])
+
+    target = np.array([lon_deg, lat_deg], dtype=float)
+    x = np.array([spec.node_longitude_deg, spec.latitude_argument_deg], dtype=float)
+    for _ in range(iterations):
+        here = replace(spec, node_longitude_deg=x[0], latitude_argument_deg=x[1])
+        f = centre(here)
+        if np.max(np.abs(f - target)) < 1e-10:
+            break
+        jac = np.column_stack([(centre(replace(here, node_longitude_deg=x[0] + 1e-3)) - f) / 1e-3,
+                               (centre(replace(here, latitude_argument_deg=x[1] + 1e-3)) - f) / 1e-3])
+        x = x - np.linalg.solve(jac, f - target)
+    return replace(spec, node_longitude_deg=float(x[0]), latitude_argument_deg=float(x[1]))
