@@ -16,11 +16,17 @@ import numpy as np
 
 from ..adjustment.manifolds import Euclidean, PoseOPK
 from ..adjustment.problem import ParameterSet, Problem, ResidualGroup
+from ..errors import InputError, ProjectFormatError
 from ..rotation import rotation_from_rotvec, rotvec_from_rotation
 from .reader import BalData
 from .residuals import bal_projection_kind
 
-__all__ = ["BalProblem", "build_bal_problem", "bal_cameras", "pose_from_bal", "bal_from_pose"]
+__all__ = ["BalProblem", "build_bal_problem", "bal_cameras", "pose_from_bal", "bal_from_pose", "check_start",
+           "START_MAGNITUDE_LIMIT"]
+
+#: Largest |residual| (px) and |Jacobian entry| accepted at the start: their squares and the sums
+#: of the normal equations must stay finite in double precision (1e308).
+START_MAGNITUDE_LIMIT = 1e100
 
 
 @dataclass
@@ -48,7 +54,13 @@ def bal_from_pose(pose: np.ndarray, intrinsics: np.ndarray) -> np.ndarray:
 
 
 def build_bal_problem(data: BalData) -> BalProblem:
-    """Parameter sets and the observation group of a BAL data set (its values as the start)."""
+    """Parameter sets and the observation group of a BAL data set (its values as the start).
+
+    Raises
+    ------
+    ProjectFormatError, InputError
+        The start cannot be adjusted: :func:`check_start`.
+    """
     problem = Problem()
     problem.add_parameter_set(ParameterSet("cameras", PoseOPK(), pose_from_bal(data.cameras)))
     problem.add_parameter_set(ParameterSet("intrinsics", Euclidean(3), data.cameras[:, 6:9]))
@@ -63,7 +75,36 @@ def build_bal_problem(data: BalData) -> BalProblem:
             sigma=1.0,
         )
     )
+    check_start(problem, data)
     return BalProblem(data=data, problem=problem)
+
+
+def check_start(problem: Problem, data: BalData) -> None:
+    """Refuse a start whose cost or normal equations are not finite, naming the observation.
+
+    Every value of a BAL file may be finite and still give a residual that is not (a point at a
+    camera's centre: 0/0) or one whose square, or the products of the normal equations, overflow
+    (an observation of 1e160 px, k1 = 1e100): the solver would then fail to decrease an infinite
+    cost and end with "maximum iterations".  All observations are evaluated in bulk once; the
+    first whose residual or Jacobian is not finite or exceeds :data:`START_MAGNITUDE_LIMIT` is
+    named by its line in the file (``ProjectFormatError``; ``InputError`` without a file).
+    """
+    group = problem.group("bal_observations")
+    values = [problem.parameter_sets[name].values for name in group.parameter_sets]
+    with np.errstate(all="ignore"):
+        residual, jacobians = group.kind.evaluate(values, group.data, rows=group.indices)
+        arrays = [residual.reshape(len(residual), -1)] + [j.reshape(len(j), -1) for j in jacobians]
+        if all(float(np.max(np.abs(a), initial=0.0)) <= START_MAGNITUDE_LIMIT for a in arrays):
+            return  # also false for NaN: max propagates it
+        size = np.max(np.abs(np.hstack(arrays)), axis=1)  # the error path only: which observations
+    bad = np.flatnonzero(~(size <= START_MAGNITUDE_LIMIT))
+    i = int(bad[0])
+    what = (f"camera {int(data.camera_index[i])} and point {int(data.point_index[i])} give a reprojection "
+            f"residual or derivative of {float(size[i]):.3g} at the start (expected a finite number of magnitude "
+            f"at most {START_MAGNITUDE_LIMIT:g}: the cost would not be finite); {len(bad)} observation(s) affected")
+    if data.path is not None:
+        raise ProjectFormatError(what, data.path, i + 2)
+    raise InputError(f"BAL observation {i}: {what}")
 
 
 def bal_cameras(problem: Problem) -> np.ndarray:

@@ -39,6 +39,8 @@ class BalData:
     point_index : ndarray of int, shape (n_observations,)
     observations : ndarray, shape (n_observations, 2)
         Measured image coordinates (px, origin at the principal point, BAL axes).
+    path : str or None
+        The file read (for messages); observation i is on line i + 2 of it.
     """
 
     cameras: np.ndarray
@@ -46,6 +48,7 @@ class BalData:
     camera_index: np.ndarray
     point_index: np.ndarray
     observations: np.ndarray
+    path: str | None = None
 
     @property
     def n_cameras(self) -> int:
@@ -205,4 +208,5 @@ def read_bal(path) -> BalData:
         camera_index=table[:, 0].astype(np.int64),
         point_index=table[:, 1].astype(np.int64),
         observations=np.ascontiguousarray(table[:, 2:]),
+        path=str(path),
     )

@@ -73,3 +73,56 @@ def test_iteration_budget_and_bad_argument(tmp_path, capsys):
     assert "maximum number of iterations" in captured.err
     assert main(["bal", str(path), "--max-iterations", "0"]) == 2
     assert "--max-iterations: expected an integer >= 1, found 0" in capsys.readouterr().err
+
+
+def _start_with(change):
+    import dataclasses
+
+    _, start = simulate_bal(n_cameras=5, n_points=40, seed=3, noise_px=0.5)
+    data = dataclasses.replace(start, cameras=start.cameras.copy(), points=start.points.copy(),
+                               observations=start.observations.copy())
+    change(data)
+    return data
+
+
+def _at_camera_centre(data, observation=7):
+    """Move the point of one observation onto the centre of its camera (0/0 in the projection)."""
+    from frame.bal import pose_from_bal
+
+    camera, point = data.camera_index[observation], data.point_index[observation]
+    data.points[point] = pose_from_bal(data.cameras[camera])[0, :3]
+    return int(np.flatnonzero(data.point_index == point)[0])
+
+
+@pytest.mark.parametrize("name", ["observation 1e160", "k1 1e100", "point at a camera centre"])
+def test_a_start_without_a_finite_cost_exits_2_naming_the_line(tmp_path, capsys, name):
+    """Issue 11, item 11: finite values whose cost is not finite ran 50 iterations and exited 1."""
+    first = {}
+
+    def change(data):
+        if name == "observation 1e160":
+            data.observations[7, 0] = 1e160
+            first["obs"] = 7
+        elif name == "k1 1e100":
+            data.cameras[data.camera_index[3], 7] = 1e100
+            first["obs"] = int(np.flatnonzero(data.camera_index == data.camera_index[3])[0])
+        else:
+            first["obs"] = _at_camera_centre(data)
+
+    data = _start_with(change)
+    path = tmp_path / "bad_start.txt"
+    write_bal(path, data)
+    assert main(["bal", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert f"bad_start.txt, line {first['obs'] + 2}: camera {data.camera_index[first['obs']]} and point " in err
+    assert "the cost would not be finite" in err and "Traceback" not in err
+
+
+def test_a_start_without_a_finite_cost_is_refused_in_memory_by_observation():
+    from frame.bal import build_bal_problem
+    from frame.errors import InputError
+
+    data = _start_with(lambda d: d.observations.__setitem__((5, 1), np.inf))
+    assert data.path is None
+    with pytest.raises(InputError, match="BAL observation 5: camera .* residual or derivative of inf"):
+        build_bal_problem(data)
