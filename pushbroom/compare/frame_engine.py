@@ -392,10 +392,23 @@ def compare_block(block, entries: list, control_counts, repeat: int | None = Non
                 if progress:
                     progress(f"{entry.name}: {count} control points" + (f", draw {r + 1}" if repeat else "")
                              + f" ({run.seconds:.1f} s)")
+    _refuse_when_nothing_was_evaluated(runs)
     selection = "random" if repeat else "well distributed"
     if round_control is not None:
         selection += f", coordinates rounded to {round_control:g} m"
     return Comparison(block.name, [e.name for e in entries], counts, repeat or 0, selection, runs, context.notes)
+
+
+def _refuse_when_nothing_was_evaluated(runs: list) -> None:
+    """A comparison in which no model could be fitted with any control set has no result at all:
+    :class:`NotSolvableError` with the reasons (the runs' notes), instead of tables of '-'."""
+    if any(table is not None for run in runs for tables in (run.ground, run.pixels) for table in tables.values()):
+        return
+    reasons = list(dict.fromkeys(f"{run.model} with {run.control_count} control points: {run.note or 'no result'}"
+                                 for run in runs))
+    raise NotSolvableError(f"no model could be fitted and evaluated with the given control ({len(runs)} run(s)): "
+                           + "; ".join(reasons[:6]) + (" ..." if len(reasons) > 6 else "")
+                           + "; give more control points (--control-counts) or other models (--models)")
 
 
 def compare_frame_block(block: FrameBlock, entries: list, control_counts, **options) -> Comparison:

@@ -60,13 +60,13 @@ def aggregate(comparison: Comparison) -> list:
         row = {"model": model, "control_count": count, "draws": len(runs)}
         for key in values[0]:
             column = np.array([v[key] for v in values], dtype=float)
-            finite = column[np.isfinite(column)]
-            if len(finite) == 0:
+            known = column[~np.isnan(column)]  # draws without a value are left out; an infinite one is kept
+            if len(known) == 0:
                 row[key] = math.nan
             elif "_rmse_" in key:
-                row[key] = float(np.sqrt(np.mean(finite**2)))
+                row[key] = float(np.sqrt(np.mean(known**2)))
             else:
-                row[key] = float(np.max(finite))
+                row[key] = float(np.max(known))
         row["images_fitted"] = min(r.counts["images_fitted"] for r in runs)
         row["images"] = runs[0].counts["images"]
         row["check_points_evaluated"] = min(r.counts["check_points_evaluated"] for r in runs)
@@ -77,8 +77,10 @@ def aggregate(comparison: Comparison) -> list:
 
 
 def _fmt(value, width=8):
-    if value is None or not np.isfinite(value):
+    if value is None or np.isnan(value):
         return "-".rjust(width)
+    if not np.isfinite(value):  # an overflow: say so rather than hide it behind '-'
+        return ("inf" if value > 0 else "-inf").rjust(width)
     if abs(value) >= 100:
         return f"{value:{width}.1f}"
     return f"{value:{width}.3f}"
@@ -117,12 +119,13 @@ def text_report(comparison: Comparison) -> str:
         lines += [f"  {n}" for n in general]
         lines += [f"  {m}, {c} control points: {n}" for m, c, n in notes]
     lines += ["", "RMSE = sqrt(mean e^2), AVMR = max |e| per axis; '-' = not available (see the notes; "
-              "the 2D polynomial has no Z)."]
+              "the 2D polynomial has no Z); 'inf' = too large for a number."]
     return "\n".join(lines) + "\n"
 
 
 def runs_csv(comparison: Comparison) -> str:
-    """Every run as a CSV row (columns :data:`CSV_COLUMNS`), numbers with 6 decimals, NaN empty."""
+    """Every run as a CSV row (columns :data:`CSV_COLUMNS`), numbers with 6 decimals, NaN empty, an
+    overflow ``inf``."""
     out = io.StringIO()
     out.write(",".join(CSV_COLUMNS) + "\n")
     for run in comparison.runs:
@@ -131,7 +134,7 @@ def runs_csv(comparison: Comparison) -> str:
                  str(run.counts["images"]), str(run.counts["check_points_evaluated"]), str(run.counts["check_points"])]
         for key in CSV_COLUMNS[7:-3]:
             v = values[key]
-            cells.append("" if not np.isfinite(v) else f"{v:.6f}")
+            cells.append("" if np.isnan(v) else f"{v:.6f}" if np.isfinite(v) else ("inf" if v > 0 else "-inf"))
         note = run.note.replace('"', "'")
         cells += [f"{run.seconds:.3f}", ";".join(run.control_ids), f'"{note}"' if note else ""]
         out.write(",".join(cells) + "\n")

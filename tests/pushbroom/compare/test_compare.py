@@ -193,3 +193,37 @@ def test_rounded_control_is_improved_by_the_rigorous_adjustment(project):
         assert rigorous.ground["control"]["rmse"][axis] < 0.5 * 2.0 / np.sqrt(12)
     plain = compare_frame_block(block, entries[1:], [28])
     assert dlt.pixels["check"]["rmse"]["col"] > 2 * plain.runs[0].pixels["check"]["rmse"]["col"]
+
+
+def test_command_exits_3_when_no_model_could_be_fitted_at_all(project, tmp_path, capsys):
+    """Issue 11, item 10: every cell '0/8 images' and exit 0."""
+    out = tmp_path / "none"
+    assert main(["compare", str(project), "--models", "dlt,affine", "--control-counts", "3", "--out", str(out),
+                 "--quiet"]) == 3
+    err = capsys.readouterr().err
+    assert "no model could be fitted and evaluated with the given control (2 run(s))" in err
+    assert "dlt with 3 control points:" in err and "needs at least 6 control points" in err
+    assert "affine with 3 control points:" in err
+    assert not out.exists()
+    # One model with a result among failed ones: the tables are written, the failures noted.
+    assert main(["compare", str(project), "--models", "dlt,rigorous", "--control-counts", "3", "--out", str(out),
+                 "--quiet"]) == 0
+    assert "needs at least 6 control points" in (out / "compare.txt").read_text()
+
+
+def test_an_overflowed_draw_is_shown_as_inf_not_hidden():
+    from pushbroom.compare.frame_engine import Comparison, RunResult
+    from pushbroom.compare.tables import aggregate, runs_csv, text_report
+
+    def run(rmse_x, repeat):
+        table = {"rmse": {"x": rmse_x, "y": 0.1, "z": 0.2}, "max_abs": {"x": rmse_x, "y": 0.1, "z": 0.2}}
+        counts = {"images_fitted": 1, "images": 1, "check_points_evaluated": 1, "check_points": 1}
+        return RunResult("dlt", 7, repeat, ["c1"], {"control": None, "check": table}, {"control": None, "check": None},
+                         counts)
+
+    comparison = Comparison("t", ["dlt"], [7], 2, "random", [run(0.5, 0), run(np.inf, 1)])
+    (row,) = aggregate(comparison)
+    assert row["check_rmse_x_m"] == np.inf and row["check_max_x_m"] == np.inf
+    assert row["check_rmse_y_m"] == pytest.approx(0.1)
+    assert "     inf" in text_report(comparison)
+    assert ",inf," in runs_csv(comparison)
