@@ -235,6 +235,34 @@ def _toml_number(value) -> str:
     return f"{value:.6f}" if np.isfinite(value) else "nan"
 
 
+#: What a report for a person writes for a value report.json holds as null.
+NOT_AVAILABLE = "n/a"
+
+
+def text_number(value, spec: str = "") -> str:
+    """A number of report.txt: ``format(value, spec)`` when it is finite; ``inf``, ``-inf`` and
+    ``nan`` as such; :data:`NOT_AVAILABLE` for None (a value that report.json holds as null
+    because it is not a finite number)."""
+    if value is None:
+        return NOT_AVAILABLE
+    if isinstance(value, (int, np.integer)):
+        return format(int(value), spec)
+    value = float(value)
+    if np.isnan(value):
+        return "nan"
+    if np.isinf(value):
+        return "inf" if value > 0 else "-inf"
+    return format(value, spec)
+
+
+def _table_cell(value, width: int = 10) -> str:
+    """A cell of a fixed-width table: 4 decimals, or 3 significant digits and an exponent for a
+    value too large for the column (a coordinate of 1e308 must not break the layout)."""
+    if value is not None and np.isfinite(float(value)) and abs(float(value)) >= 10 ** (width - 6):
+        return f"{float(value):{width}.2e}"
+    return text_number(value, ".4f").rjust(width)
+
+
 def summary_text(summary, report: dict) -> str:
     """Convergence, time split, sigma0, counts and image residuals: the head of every report.txt."""
     c = report["counts"]
@@ -244,11 +272,11 @@ def summary_text(summary, report: dict) -> str:
         f"{report['seconds']} s\n"
         f"  time split: jacobian {s['jacobian']:.3f} s, normal equations {s['normal_equations']:.3f} s, "
         f"linear solve {s['linear_solve']:.3f} s\n"
-        f"  sigma0 = {report['sigma0']}  redundancy = {report['redundancy']}\n"
+        f"  sigma0 = {text_number(report['sigma0'])}  redundancy = {report['redundancy']}\n"
         f"  images {c['images']}, points {c['points']}, image observations {c['image_observations']}, "
         f"control points {c['control_points']}, check points {c['check_points']}\n"
-        f"  image residuals: RMSE {report['image_residuals']['rmse_px']} px, "
-        f"max {report['image_residuals']['max_px']} px\n"
+        f"  image residuals: RMSE {text_number(report['image_residuals']['rmse_px'])} px, "
+        f"max {text_number(report['image_residuals']['max_px'])} px\n"
     )
 
 
@@ -256,13 +284,18 @@ def ground_differences_text(report: dict) -> str:
     """The ISPRS 1980 table: RMSE and AVMR per axis at control and check points (m)."""
     lines = ["", "  Differences at ground points (m)",
              f"  {'':10s}{'RMSE X':>10s}{'RMSE Y':>10s}{'RMSE Z':>10s}{'AVMR X':>10s}{'AVMR Y':>10s}{'AVMR Z':>10s}"]
+    missing = False
     for name in ("control", "check"):
         t = report[name]
         if t is None:
             lines.append(f"  {name:10s}{'(none)':>10s}")
             continue
         values = [t["rmse"][a] for a in "xyz"] + [t["max_abs"][a] for a in "xyz"]
-        lines.append(f"  {name:10s}" + "".join(f"{v:10.4f}" for v in values))
+        missing |= any(v is None for v in values)
+        lines.append(f"  {name:10s}" + "".join(_table_cell(v) for v in values))
+    if missing:
+        lines.append(f"  {NOT_AVAILABLE}: not a finite number (an overflow: check the given coordinates); null in "
+                     "report.json")
     return "\n".join(lines) + "\n"
 
 
@@ -270,7 +303,7 @@ def blunders_text(report: dict) -> str:
     """The observations data snooping removed, with their w-test statistics."""
     blunders = report["blunders"]
     lines = ["", f"  Blunders: {len(blunders)}"]
-    lines += [f"    point {item['point']} in image {item['image']}: w = {item['w']}" for item in blunders]
+    lines += [f"    point {item['point']} in image {item['image']}: w = {text_number(item['w'])}" for item in blunders]
     return "\n".join(lines) + "\n"
 
 

@@ -335,3 +335,19 @@ def test_snooping_drops_a_strip_point_that_loses_its_last_rays(folder, tmp_path,
     assert tie in {b["point"] for b in report["blunders"]}
     assert f"\n{tie}," not in (p / "out" / "points.csv").read_text()
     assert f"{tie}: data snooping removed" in capsys.readouterr().out
+
+
+def test_strip_report_formatters_take_inf_and_nan(small_sim):
+    """Issue 11, item 2, for the line-scanner result files."""
+    from pushbroom.linescan.bundle import adjust_linescan_block
+    from pushbroom.project.linescan_outputs import linescan_result_files
+
+    result = adjust_linescan_block(small_sim.block)
+    result.check = {"rmse": {"x": np.inf, "y": 0.1, "z": np.nan}, "max_abs": {"x": 2e300, "y": 0.2, "z": np.nan}}
+    result.sigma0 = np.inf
+    files = linescan_result_files(result)
+    report = json.loads(files["report.json"], parse_constant=lambda token: pytest.fail(f"{token} in report.json"))
+    assert report["check"]["rmse"] == {"x": None, "y": 0.1, "z": None} and report["sigma0"] is None
+    row = next(line for line in files["report.txt"].splitlines() if line.strip().startswith("check"))
+    assert row.split() == ["check", "n/a", "0.1000", "n/a", "2.00e+300", "0.2000", "n/a"]
+    assert "sigma0 = n/a" in files["report.txt"]
