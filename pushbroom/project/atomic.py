@@ -21,10 +21,15 @@ a rename fails in phase 2 (rare: same folder, same file system), the files alrea
 restored from hard-link (or copy) backups taken just before, so the folder is again as it was.
 Only a crash of the machine in the middle of phase 2 can leave a mixture of old and new files,
 each of them complete.
+
+The files get the permissions of any file a program creates, 0666 less the process's umask
+(0644 with the usual umask 022, 0664 with 002 on a shared server), not the 0600 of
+:func:`tempfile.mkstemp`, whose temporaries become the results.
 """
 
 from __future__ import annotations
 
+import functools
 import os
 import shutil
 import tempfile
@@ -32,7 +37,26 @@ from pathlib import Path
 
 from frame.errors import InputError
 
-__all__ = ["write_files_atomically"]
+__all__ = ["write_files_atomically", "new_file_mode"]
+
+
+@functools.lru_cache(maxsize=None)
+def new_file_mode() -> int:
+    """0666 less the process's umask: the mode a new file of this program gets.
+
+    The umask is read once per process (``os.umask`` can only be read by setting it, which is
+    not safe while other threads create files; Linux states it in /proc/self/status, read first).
+    """
+    try:
+        with open("/proc/self/status", encoding="ascii") as status:
+            for line in status:
+                if line.startswith("Umask:"):
+                    return 0o666 & ~int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
 
 
 def write_files_atomically(out_dir, files: dict) -> list:
@@ -90,6 +114,8 @@ def _write_temporary(out_dir: Path, name: str, content) -> Path:
     descriptor, temporary = tempfile.mkstemp(dir=out_dir, prefix=f".{name}.", suffix=".tmp")
     temporary = Path(temporary)
     try:
+        if hasattr(os, "fchmod"):  # POSIX: the mode of a new file, not mkstemp's 0600
+            os.fchmod(descriptor, new_file_mode())
         with os.fdopen(descriptor, "wb") as stream:
             stream.write(data)
             stream.flush()

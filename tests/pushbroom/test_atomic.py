@@ -7,7 +7,9 @@ import os
 import pytest
 
 from frame.errors import InputError
+from helpers.umask import UMASKS, mode, process_umask
 from pushbroom.project import write_files_atomically
+from pushbroom.project.atomic import new_file_mode
 
 
 def listing(folder):
@@ -118,3 +120,15 @@ def test_failure_of_the_first_rename(earlier, monkeypatch):
     with pytest.raises(PermissionError):
         write_files_atomically(earlier, {"report.json": "new", "points.csv": "new"})
     assert contents(earlier) == before
+
+
+@pytest.mark.parametrize("mask", UMASKS, ids=oct)
+def test_written_files_follow_the_umask(tmp_path, mask):
+    """Issue 11, item 14: the temporaries of mkstemp (0600) became the results."""
+    out = tmp_path / "out"
+    with process_umask(mask) as expected:
+        write_files_atomically(out, {"report.txt": "new\n", "data.bin": b"\x00"})
+        assert new_file_mode() == expected
+    assert {name: mode(out / name) for name in ("report.txt", "data.bin")} == {"report.txt": expected,
+                                                                              "data.bin": expected}
+    assert expected == {0o022: 0o644, 0o007: 0o660}[mask]

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers.umask import UMASKS, mode, process_umask
 from pushbroom.cli import main
 from pushbroom.simulate import FrameBlockSpec, simulate_frame_block
 
@@ -240,3 +241,11 @@ def test_snooping_drops_a_point_that_loses_its_last_rays_and_the_adjustment_goes
         assert f"{item['point']}: data snooping removed" in printed
     assert report["counts"]["points"] == len(points.splitlines()) - 1
     assert report["counts"]["image_observations"] == sum(1 for r in residuals if r[2] != "")
+
+
+@pytest.mark.parametrize("mask", UMASKS, ids=oct)
+def test_every_output_follows_the_umask(project, mask):
+    """Issue 11, item 14: colleagues on a shared server could not read the results (0600)."""
+    with process_umask(mask) as expected:
+        assert main(["adjust", str(project), "--quiet"]) == 0
+    assert {name: mode(project / "out" / name) for name in OUTPUTS} == {name: expected for name in OUTPUTS}

@@ -8,6 +8,7 @@ import rasterio
 
 from frame.camera import FrameCamera
 from frame.rotation import opk_from_rotation, rotation_matrix
+from helpers.umask import UMASKS, mode, process_umask
 from pushbroom.cli import main
 from pushbroom.dem import DEM, localize_on_dem
 from pushbroom.georef import FrameSensor
@@ -416,3 +417,13 @@ def test_max_pixels_sets_the_limit(scene, tmp_path, capsys):
         main(["ortho", str(scene.frame_image), "--model", "m.toml", "--dem", "d.tif", "--resolution", "1",
               "--out", "o.tif", "--max-pixels", "0"])
     assert info.value.code == 2 and "--max-pixels: expected a positive whole number" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("mask", UMASKS, ids=oct)
+def test_the_orthoimage_follows_the_umask(scene, tmp_path, mask):
+    """Issue 11, item 14, for the GeoTIFF (written as OUT.partial, then renamed)."""
+    out = tmp_path / "ortho.tif"
+    with process_umask(mask) as expected:
+        assert main(["ortho", str(scene.frame_image), "--model", str(_frame_model_file(scene, tmp_path / "f.toml")),
+                     "--dem", str(scene.dem_path), "--resolution", "4.0", "--out", str(out), "--quiet"]) == 0
+    assert mode(out) == expected

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from helpers.synthetic_rpc import gdal_text, plane_rpc
+from helpers.umask import UMASKS, mode, process_umask
 from pushbroom.cli import main
 from pushbroom.rpc import RPC
 from pushbroom.rpc.correction import apply_correction, image_ground_bounds
@@ -127,3 +128,15 @@ def test_localize_writes_a_status_and_exits_1_when_a_point_fails(tmp_path, capsy
     assert rows[0][3] == "ok" and [float(v) for v in rows[0][1:3]] == pytest.approx([10.005, 45.005], abs=1e-12)
     assert rows[1] == ["high", "", "", "outside_domain"]
     assert "1 point(s) without a result (1 outside_domain)" in captured.err
+
+
+@pytest.mark.parametrize("mask", UMASKS, ids=oct)
+def test_written_models_follow_the_umask(tmp_path, mask):
+    """Issue 11, item 14, for RPB and JSON text and GeoTIFF carriers."""
+    model = tmp_path / "plane_rpc.txt"
+    model.write_text(gdal_text(plane_rpc()))
+    with process_umask(mask) as expected:
+        for name in ("copy.rpb", "copy.json", "copy.tif"):
+            assert main(["rpc", "convert", str(model), str(tmp_path / name)]) == 0
+    assert {name: mode(tmp_path / name) for name in ("copy.rpb", "copy.json", "copy.tif")} == \
+        dict.fromkeys(("copy.rpb", "copy.json", "copy.tif"), expected)
