@@ -3,15 +3,12 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from frame.bal import project_bal, simulate_bal, write_bal
+from helpers.shared_data import shared_data
 from pushbroom.cli import main
-
-DUBROVNIK = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "bal" / "problem-16-22106-pre.txt.bz2"
 
 
 def test_json_line(tmp_path, capsys):
@@ -52,10 +49,10 @@ def test_bad_file_exit_code(tmp_path, capsys):
     assert "line 2" in err and "point index" in err
 
 
-@pytest.mark.skipif(not DUBROVNIK.exists(), reason=f"BAL Dubrovnik-16 not found at {DUBROVNIK}")
 def test_dubrovnik_16_reaches_the_published_cost(capsys):
     """Initial 4.185660e+06 and the final cost Ceres reaches, 1.803390e+04, in <= 10 iterations."""
-    assert main(["bal", str(DUBROVNIK), "--json"]) == 0
+    dubrovnik = shared_data("bal", "problem-16-22106-pre.txt.bz2")
+    assert main(["bal", str(dubrovnik), "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert f"{result['initial_cost']:.6e}" == "4.185660e+06"
     assert f"{result['final_cost']:.3e}" == "1.803e+04"

@@ -6,19 +6,16 @@
   an aircraft's turbulent GNSS/IMU trajectory, which a cubic rational function cannot follow.
 """
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
+from helpers.shared_data import shared_data
 from pushbroom.compare.apriori import apriori_images, fit_image_rpc, height_range
 from pushbroom.compare.geodetic import GeodeticMapping
 from pushbroom.linescan.trajectory import Strip
 from pushbroom.rpc.fit import fit_rpc
 from pushbroom.simulate.ads_block import AdsBlockSpec, simulate_ads_block
 
-DATA = Path(__file__).resolve().parents[3] / ".." / "shared" / "data"
-WV01 = DATA / "worldview" / "WV01_2012_full_metadata.xml"
 
 
 def _independent_errors(project, rpc, bounds, n=3000, seed=5):
@@ -33,14 +30,13 @@ def _independent_errors(project, rpc, bounds, n=3000, seed=5):
     return np.hypot(c - col[ok], r - row[ok])
 
 
-@pytest.mark.skipif(not WV01.exists(), reason=f"real data {WV01} not found beside the checkout")
 def test_rpc_fitted_to_the_worldview_rigorous_model():
     """RMS within 0.05 px on the independent grid; the maximum 0.09 px, not 0.05: the attitude
     and ephemeris tables carry motion a cubic cannot follow (the same with aberration and
     refraction switched off; the vendor's own RPC scatters by 0.041 px about this model)."""
     from pushbroom.satellite.worldview import read_worldview
 
-    metadata = read_worldview(WV01)
+    metadata = read_worldview(shared_data("worldview", "WV01_2012_full_metadata.xml"))
     sensor = metadata.sensor()
     # Ground box of the image: its border localized at the lowest and highest heights.
     c = np.linspace(0, sensor.n_cols - 1, 9)

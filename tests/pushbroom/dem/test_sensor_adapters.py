@@ -2,14 +2,13 @@
 (height iteration) on analytic DEMs, and the WorldView rigorous model (geocentric rays with
 atmospheric refraction) on a synthetic DEM, checked by projecting the hits back."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 from affine import Affine
 from pyproj import Transformer
 
 from frame.camera import FrameCamera
+from helpers.shared_data import shared_data
 from frame.rotation import rotation_matrix
 from pushbroom.dem import DEM, localize_on_dem
 from pushbroom.empirical import DLTModel
@@ -18,7 +17,6 @@ from pushbroom.georef.adapters import EmpiricalSensor, LineScanSensor, RPCSensor
 from pushbroom.linescan import CcdLine, LineSensor, SampledTrajectory
 from pushbroom.rpc import fit_rpc
 
-WORLDVIEW = Path(__file__).resolve().parents[3] / ".." / "shared" / "data" / "worldview" / "WV01_2012_full_metadata.xml"
 RES = 5.0
 
 
@@ -96,9 +94,7 @@ def test_rpc_and_dlt_height_iteration_on_terrain():
 
 @pytest.fixture(scope="module")
 def worldview():
-    if not WORLDVIEW.exists():
-        pytest.skip(f"WorldView metadata not found at {WORLDVIEW} (the shared real data beside the checkout)")
-    return SatelliteSensor.from_metadata(WORLDVIEW)
+    return SatelliteSensor.from_metadata(shared_data("worldview", "WV01_2012_full_metadata.xml"))
 
 
 def _utm_dem_under(sensor, col, row, crs="EPSG:32644", half=1000.0):

@@ -12,9 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers.shared_data import shared_data
 from pushbroom.empirical import AffineModel, DLTModel, Poly2DModel
-
-DATA = Path(__file__).resolve().parents[3] / ".." / "shared" / "data" / "rpc"
 
 rasterio_transform = pytest.importorskip("rasterio.transform")
 rasterio_rpc = pytest.importorskip("rasterio.rpc")
@@ -78,9 +77,7 @@ def rmse(v):
 
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_empirical_models_on_vendor_rpc_window(name):
-    path = DATA / name
-    if not path.exists():
-        pytest.skip(f"real data not found: {path} (the ../shared/data folder beside the checkout)")
+    path = shared_data("rpc", name)
     rpc = read_rpc_txt(path)
     ground, image, _ = window(rpc, CASES[name])
     rng = np.random.default_rng(5)
@@ -112,9 +109,7 @@ def test_empirical_models_on_vendor_rpc_window(name):
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_localize_agrees_with_rasterio(name):
     """DLT localize (image + height -> ground) against the RPC's own inverse (rasterio xy)."""
-    path = DATA / name
-    if not path.exists():
-        pytest.skip(f"real data not found: {path} (the ../shared/data folder beside the checkout)")
+    path = shared_data("rpc", name)
     rpc = read_rpc_txt(path)
     ground, image, (_, _, to_utm) = window(rpc, CASES[name])
     model = DLTModel.fit(ground[::7], image[::7], sigma_px=0.5)

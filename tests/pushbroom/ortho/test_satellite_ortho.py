@@ -3,8 +3,6 @@ geocentric rays with refraction and aberration) and the IKONOS RPC (`--rpc FILE`
 iteration).  Each renders a synthetic texture draped on a synthetic UTM DEM into a window of a
 full-size sparse image, which is orthorectified and placed against the texture."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 import rasterio
@@ -12,24 +10,23 @@ from affine import Affine
 from pyproj import Transformer
 from rasterio.windows import Window
 
+from helpers.shared_data import shared_data
 from pushbroom.cli import main
 from pushbroom.dem import DEM, localize_on_dem
 from pushbroom.georef.adapters import RPCSensor, SatelliteSensor
 from pushbroom.georef.model_file import load_sensor_model
 
-WORLDVIEW = Path(__file__).resolve().parents[3] / ".." / "shared" / "data" / "worldview" / "WV01_2012_full_metadata.xml"
 UTM44 = "EPSG:32644"
 C0, R0, HALF = 17000, 12000, 80  # the rendered window: cols, rows C0 +- HALF, R0 +- HALF
 
 
 @pytest.fixture(scope="module")
 def worldview():
-    if not WORLDVIEW.exists():
-        pytest.skip(f"WorldView metadata not found at {WORLDVIEW} (the shared real data beside the checkout)")
-    return SatelliteSensor.from_metadata(WORLDVIEW)
+    return SatelliteSensor.from_metadata(shared_data("worldview", "WV01_2012_full_metadata.xml"))
 
 
 def test_worldview_orthoimage_is_placed_within_0_3_px(scene, worldview, tmp_path, capsys):
+    metadata = shared_data("worldview", "WV01_2012_full_metadata.xml")
     lon, lat, _ = worldview.localize(float(C0), float(R0), 100.0)
     x0, y0 = np.round(Transformer.from_crs("EPSG:4326", UTM44, always_xy=True).transform(lon, lat))
 
@@ -62,10 +59,10 @@ def test_worldview_orthoimage_is_placed_within_0_3_px(scene, worldview, tmp_path
     inner = (slice(15, -15), slice(15, -15))
     bounds = (np.ceil(gx[inner].min()), np.ceil(gy[inner].min()), np.floor(gx[inner].max()), np.floor(gy[inner].max()))
     model = tmp_path / "wv.toml"
-    model.write_text(f'type = "satellite"\nmetadata = "{WORLDVIEW.resolve().as_posix()}"\n')
+    model.write_text(f'type = "satellite"\nmetadata = "{metadata.resolve().as_posix()}"\n')
     assert isinstance(load_sensor_model(model), SatelliteSensor)
     out = tmp_path / "wv_ortho.tif"
-    code = main(["ortho", str(image), "--metadata", str(WORLDVIEW), "--dem", str(dem_path), "--crs", UTM44,
+    code = main(["ortho", str(image), "--metadata", str(metadata), "--dem", str(dem_path), "--crs", UTM44,
                  "--bounds", *map(str, bounds), "--resolution", "0.5", "--tile", "64", "--out", str(out), "--quiet"])
     assert code == 0, capsys.readouterr().err
     with rasterio.open(out) as ds:
@@ -77,15 +74,11 @@ def test_worldview_orthoimage_is_placed_within_0_3_px(scene, worldview, tmp_path
     assert len(shifts) >= 7 and np.abs(shifts).max() < 0.3, shifts
 
 
-IKONOS = WORLDVIEW.parents[1] / "rpc" / "rpc_IKONOS.txt"
-
-
 def test_vendor_rpc_orthoimage_is_placed_within_0_3_px(scene, tmp_path, capsys):
     """The IKONOS RPC (`--rpc FILE`): texture rendered by the RPC's height iteration on a UTM 21S
     DEM into a window of a sparse 12668 x 10248 image, orthorectified through project()."""
-    if not IKONOS.exists():
-        pytest.skip(f"IKONOS RPC not found at {IKONOS} (the shared real data beside the checkout)")
-    sensor = RPCSensor.from_file(IKONOS, width=12668, height=10248)
+    ikonos = shared_data("rpc", "rpc_IKONOS.txt")
+    sensor = RPCSensor.from_file(ikonos, width=12668, height=10248)
     utm = "EPSG:32721"
     c0, r0, half = 6000, 5000, 80
     lon, lat, _ = sensor.localize(float(c0), float(r0), 30.0)
@@ -112,7 +105,7 @@ def test_vendor_rpc_orthoimage_is_placed_within_0_3_px(scene, tmp_path, capsys):
     inner = (slice(15, -15), slice(15, -15))
     bounds = (np.ceil(gx[inner].min()), np.ceil(gy[inner].min()), np.floor(gx[inner].max()), np.floor(gy[inner].max()))
     out = tmp_path / "ikonos_ortho.tif"
-    code = main(["ortho", str(image), "--rpc", str(IKONOS), "--dem", str(dem_path), "--crs", utm, "--bounds",
+    code = main(["ortho", str(image), "--rpc", str(ikonos), "--dem", str(dem_path), "--crs", utm, "--bounds",
                  *map(str, bounds), "--resolution", "1.0", "--tile", "64", "--out", str(out), "--quiet"])
     assert code == 0, capsys.readouterr().err
     with rasterio.open(out) as ds:

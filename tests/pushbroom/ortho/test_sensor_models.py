@@ -8,6 +8,7 @@ import rasterio
 from pyproj import Transformer
 
 from frame.errors import InputError
+from helpers.shared_data import optional_shared_data
 from pushbroom.dem import localize_on_dem
 from pushbroom.empirical import AffineModel, DLTModel
 from pushbroom.georef.adapters import EmpiricalSensor, RPCSensor
@@ -104,13 +105,12 @@ def test_adapters_survive_pickling_as_dask_sends_them(scene, smooth_strip):
 
     from pushbroom.georef.adapters import SatelliteSensor
 
-    from .test_satellite_ortho import WORLDVIEW
-
     strip, _, rpc, _ = smooth_strip
     ground, image = frame_control(scene.frame)
     sensors = [strip, RPCSensor(rpc), EmpiricalSensor(DLTModel.fit(ground, image), 600, 500, crs=scene.crs)]
-    if WORLDVIEW.exists():
-        sensors.append(SatelliteSensor.from_metadata(WORLDVIEW))
+    worldview = optional_shared_data("worldview", "WV01_2012_full_metadata.xml")
+    if worldview is not None:
+        sensors.append(SatelliteSensor.from_metadata(worldview))
     to_geo = Transformer.from_crs("EPSG:32632", "EPSG:4326", always_xy=True)
     x, y, z = scene.E0 + np.linspace(800, 1100, 9), scene.N0 + np.linspace(500, 800, 9), np.full(9, 320.0)
     for sensor in sensors:

@@ -1,16 +1,11 @@
-"""Fixtures of the RPC tests: the real RPC files of ../shared/data/rpc (skipped when absent)."""
-
-from pathlib import Path
+"""Fixtures of the RPC tests: the real RPC files of ../shared/data/rpc (tests/helpers/shared_data.py)."""
 
 import pytest
 
-DATA = Path(__file__).resolve().parents[3] / ".." / "shared" / "data" / "rpc"
-
+from helpers.shared_data import shared_data
 
 
 @pytest.fixture
 def rpc_data():
     """The folder ../shared/data/rpc beside the checkout."""
-    if not DATA.is_dir():
-        pytest.skip(f"real RPC data not available: {DATA} does not exist")
-    return DATA.resolve()
+    return shared_data("rpc").resolve()

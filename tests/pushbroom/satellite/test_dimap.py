@@ -1,12 +1,11 @@
 """The DIMAP v2 rigorous-model reader, on a small synthetic file written here."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
 from frame.errors import ProjectFormatError
+from helpers.shared_data import shared_data
 from pushbroom.satellite.dimap import read_dimap
 from pushbroom.satellite.model import STATUS_OK, Corrections
 
@@ -16,7 +15,6 @@ EPOCH = np.datetime64("2020-06-01T10:00:00", "ns")
 XLOS = (-0.02, 1.0e-5, 2.0e-11, 0.0)     # psi_x: 0.02 rad across the swath and a bit of curvature
 YLOS = (0.003, 0.0, 1.0e-12, 0.0)
 PERIOD_MS = 0.25
-DATA = Path(__file__).resolve().parents[3] / ".." / "shared" / "data"
 
 
 def _utc(seconds):
@@ -109,8 +107,6 @@ def test_errors_name_the_element(tmp_path):
 
 @pytest.mark.parametrize("name", ["rpc_PLEIADES.xml", "rpc_SPOT6.xml"])
 def test_rpc_only_files_are_refused(name):
-    path = DATA / "rpc" / name
-    if not path.exists():
-        pytest.skip(f"real data {path} not found beside the checkout")
+    path = shared_data("rpc", name)
     with pytest.raises(ProjectFormatError, match="RPC only"):
         read_dimap(path)

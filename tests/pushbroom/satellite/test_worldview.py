@@ -1,20 +1,21 @@
 """The WorldView rigorous model against the vendor RPC of the same file (real data)."""
 
 import xml.etree.ElementTree as ET
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from frame.errors import ProjectFormatError
+from helpers.shared_data import SHARED_DATA, shared_data
 from pushbroom.satellite.model import STATUS_OK, STATUS_OUTSIDE, Corrections
 from pushbroom.satellite.worldview import read_worldview
 
-DATA = Path(__file__).resolve().parents[3] / ".." / "shared" / "data"
-WV01 = DATA / "worldview" / "WV01_2012_full_metadata.xml"
+WV01 = SHARED_DATA / "worldview" / "WV01_2012_full_metadata.xml"
 
-pytestmark = pytest.mark.skipif(not WV01.exists(),
-                                reason=f"real data {WV01} not found beside the checkout")
+
+@pytest.fixture(autouse=True)
+def _real_data():
+    """Every test of this module reads the real WorldView-1 metadata."""
+    shared_data("worldview", "WV01_2012_full_metadata.xml")
 
 
 class _VendorRpc:
