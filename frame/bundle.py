@@ -454,7 +454,7 @@ def undetermined_points(problem: Problem, image_groups: list, candidates) -> np.
     Rays are the active observations of the image-observation groups ``image_groups`` that read
     the point; a point is fully controlled when each of its X, Y and Z is fixed or observed by an
     active row of a group that reads the points alone (the control coordinates).  This is the
-    rule by which :func:`build_bundle` ignores points of the input.
+    rule by which :func:`frame.components.assemble` ignores points of the input.
     """
     candidates = np.unique(np.asarray(candidates, dtype=np.int64))
     points = problem.parameter_sets["points"]

@@ -64,7 +64,7 @@ def report_dict(result: BundleResult) -> dict:
     }
 
 
-#: Why a point of the input is not in the adjustment (:func:`frame.bundle.build_bundle`).
+#: Why a point of the input is not in the adjustment (:func:`frame.components.assemble`).
 IGNORED_REASON = "seen in fewer than two images and without control coordinates for X, Y and Z"
 
 
