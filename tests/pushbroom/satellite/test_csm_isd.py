@@ -2,21 +2,26 @@
 
 import copy
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from frame.errors import ProjectFormatError
+from helpers.shared_data import SHARED_DATA, shared_data
 from pushbroom.cli import main
 from pushbroom.linesensor import BEHIND, OK, OUTSIDE_DETECTOR, OUTSIDE_TIME
 from pushbroom.satellite import read_csm_isd, read_satellite_metadata
 
-DATA = Path(__file__).resolve().parents[3] / ".." / "shared" / "data" / "usgscsm"
+DATA = SHARED_DATA / "usgscsm"
 ORBITAL = DATA / "orbitalLineScan.json"
 CTX = DATA / "ctxLineScan.json"
 
-pytestmark = pytest.mark.skipif(not ORBITAL.exists(), reason=f"real data {DATA} not found beside the checkout")
+
+@pytest.fixture(autouse=True, scope="module")
+def _real_data():
+    """Every test of this module reads usgscsm's ISDs (tests/helpers/shared_data.py)."""
+    shared_data("usgscsm", "orbitalLineScan.json")
+    shared_data("usgscsm", "ctxLineScan.json")
 
 
 @pytest.fixture(scope="module")
