@@ -19,30 +19,37 @@ EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_NOT_SOLVABLE = 0, 1, 2, 3
 
 
 def _adjust(project: Path, out: Path, echo_report: bool) -> int:
-    """Read a project, adjust it with the model of its block (frame, or pushbroom strips), write every output."""
-    from frame.bundle import BundleOptions, adjust_block
+    """Read a project, adjust it with every kind of image it holds (frame, pushbroom strips, satellite), write every output."""
+    from frame.bundle import BundleOptions
 
+    from .block_adjustment import adjust_project_block
     from .linescan.block import LinescanBlock
     from .project import read_project, write_files_atomically
 
     block = read_project(project)
     options = BundleOptions.from_settings(block.settings)
     options.solver.progress = True
+    satellite = getattr(block, "satellite", None)
+    parts = []
     if isinstance(block, LinescanBlock):
-        from .linescan.bundle import adjust_linescan_block
-        from .project.linescan_outputs import linescan_result_files
+        from .project.linescan_outputs import linescan_result_files as result_files
 
-        print(f"adjusting {block.name!r}: {len(block.strips)} strips, {len(block.images)} line images, "
-              f"{len(block.observations)} image observations ({block.trajectory.model})", file=sys.stderr)
-        result = adjust_linescan_block(block, options)
-        files = linescan_result_files(result)
+        parts.append(f"{len(block.strips)} strips, {len(block.images)} line images ({block.trajectory.model})")
+        frame = block.frame
     else:
         from .project.outputs import result_files
 
-        print(f"adjusting {block.name!r}: {len(block.images)} images, {len(block.observations)} image observations",
-              file=sys.stderr)
-        result = adjust_block(block, options)
-        files = result_files(result)
+        frame = block
+    if frame is not None and len(frame.images):
+        parts.append(f"{len(frame.images)} frame images")
+    if satellite is not None:
+        parts.append(f"{len(satellite.images)} satellite images")
+    n_obs = len(block.observations) + (len(block.frame.observations) if isinstance(block, LinescanBlock)
+                                       and block.frame is not None else 0) + (
+        len(satellite.observations) if satellite is not None else 0)
+    print(f"adjusting {block.name!r}: {', '.join(parts)}, {n_obs} image observations", file=sys.stderr)
+    result = adjust_project_block(block, options)
+    files = result_files(result)
     write_files_atomically(out, files)
     if echo_report:
         sys.stdout.write(files["report.txt"])

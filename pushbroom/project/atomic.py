@@ -67,7 +67,8 @@ def write_files_atomically(out_dir, files: dict) -> list:
     out_dir : str or Path
         Output folder, created (with its parents) if needed.
     files : dict of str to (str or bytes)
-        File name (a plain name, no folder part) to content; ``str`` is written as UTF-8.
+        File name to content; ``str`` is written as UTF-8.  A name may be a relative path of
+        plain names (``models/a.rpb``): its folders are created below ``out_dir``.
 
     Returns
     -------
@@ -77,7 +78,7 @@ def write_files_atomically(out_dir, files: dict) -> list:
     Raises
     ------
     InputError
-        A file name with a folder part, or a content that is neither ``str`` nor ``bytes``
+        A file name that is empty, absolute or leaves the folder (``..``), or a content that is neither ``str`` nor ``bytes``
         (checked before anything is written).
     OSError, UnicodeEncodeError
         Whatever made the writing fail; the temporaries are removed and the files that existed
@@ -94,15 +95,17 @@ def write_files_atomically(out_dir, files: dict) -> list:
     finally:
         for temporary in temporaries.values():
             _remove_quietly(temporary)
-    _fsync_directory(out_dir)
+    for folder in {(out_dir / name).parent for name in files} | {out_dir}:
+        _fsync_directory(folder)
     return [out_dir / name for name in files]
 
 
 def _check_names_and_contents(files: dict) -> None:
     for name, content in files.items():
-        if not isinstance(name, str) or not name or name in (".", "..") \
-                or Path(name).name != name or "/" in name or "\\" in name:
-            raise InputError(f"files: expected plain file names, found {name!r}")
+        parts = name.split("/") if isinstance(name, str) else []
+        if not parts or any(not part or part in (".", "..") or "\\" in part for part in parts):
+            raise InputError(f"files: expected file names, or relative paths of plain names below the output folder "
+                             f"(models/a.rpb), found {name!r}")
         if not isinstance(content, (str, bytes, bytearray, memoryview)):
             raise InputError(
                 f"files[{name!r}]: expected str or bytes, found {type(content).__name__}")
@@ -111,7 +114,9 @@ def _check_names_and_contents(files: dict) -> None:
 def _write_temporary(out_dir: Path, name: str, content) -> Path:
     """Write ``content`` to a new temporary file beside ``name`` and fsync it."""
     data = content.encode("utf-8") if isinstance(content, str) else bytes(content)
-    descriptor, temporary = tempfile.mkstemp(dir=out_dir, prefix=f".{name}.", suffix=".tmp")
+    target = out_dir / name
+    target.parent.mkdir(parents=True, exist_ok=True)  # a subfolder (models/): created, never removed
+    descriptor, temporary = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
     temporary = Path(temporary)
     try:
         if hasattr(os, "fchmod"):  # POSIX: the mode of a new file, not mkstemp's 0600

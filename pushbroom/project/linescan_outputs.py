@@ -36,6 +36,7 @@ from .outputs import (
     self_calibration_text,
     summary_text,
 )
+from .satellite_outputs import satellite_counts, satellite_files, satellite_report, satellite_text, with_satellite_rows
 
 __all__ = ["linescan_report_dict", "linescan_result_files"]
 
@@ -79,7 +80,8 @@ def blunder_list(result) -> list:
 def linescan_report_dict(result) -> dict:
     b = result.bundle
     block = b.block
-    n_images = len(block.images) + (len(block.frame.images) if block.frame is not None else 0)
+    satellite_images, satellite_observations = satellite_counts(result)
+    n_images = len(block.images) + (len(block.frame.images) if block.frame is not None else 0) + satellite_images
     return {
         "format": 1,
         "converged": bool(result.converged),
@@ -88,7 +90,8 @@ def linescan_report_dict(result) -> dict:
         "sigma0": _number(result.sigma0, 4),
         "redundancy": int(result.redundancy),
         "counts": {"images": int(n_images), "points": int(len(b.point_ids) - len(result.dropped_points)),
-                   "image_observations": int(sum(int(g.active.sum()) for g in _image_groups(result))),
+                   "image_observations": int(sum(int(g.active.sum()) for g in _image_groups(result)))
+                   + satellite_observations,
                    "control_points": int(len(b.control_index)), "check_points": int(len(b.check_index))},
         "image_residuals": {k: _number(v, 4) for k, v in result.image_residuals.items()},
         "control": _table(result.control),
@@ -96,6 +99,7 @@ def linescan_report_dict(result) -> dict:
         "blunders": [{"point": x["point"], "image": x["image"], "w": _number(x["w"], 2)} for x in blunder_list(result)],
         **({"self_calibration": _self_calibration_json(result)} if result.self_calibration else {}),
         **({"excluded_points": excluded_points(result)} if excluded_points(result) else {}),
+        **satellite_report(result),
     }
 
 
@@ -155,7 +159,7 @@ def residuals_csv(result) -> str:
                  np.concatenate([result.redundancy_numbers.mean(axis=1), np.full(extra, np.nan)]).tolist()]
         header += ["w", "redundancy"]
         formats += ["%.3f", "%.4f"]
-    return _csv(header, cols, formats)
+    return _csv(header, with_satellite_rows(result, header, cols), formats)
 
 
 def cameras_toml(result) -> str:
@@ -210,6 +214,7 @@ def report_text(result, report) -> str:
     out.write(summary_text(result.summary, report))
     out.write(excluded_points_text(result))
     out.write(ground_differences_text(report))
+    out.write(satellite_text(result))
     if result.boresight_rad is not None:
         out.write("\n  Boresight misalignment (deg, omega phi kappa)\n")
         for i, sensor_id in enumerate(b.sensor_ids):
@@ -236,4 +241,5 @@ def linescan_result_files(result) -> dict:
         "points.csv": points_csv(result),
         "residuals.csv": residuals_csv(result),
         "cameras.toml": cameras_toml(result),
+        **satellite_files(result),
     }

@@ -17,6 +17,7 @@ import numpy as np
 from frame.bundle import BundleResult
 
 from ..geodesy.block_frame import coordinate_format, eo_to_user, points_to_user
+from .satellite_outputs import satellite_counts, satellite_files, satellite_report, satellite_text, with_satellite_rows
 
 __all__ = ["report_dict", "result_files"]
 
@@ -39,6 +40,7 @@ def report_dict(result: BundleResult) -> dict:
             "max_abs": {a: _number(v) for a, v in t["max_abs"].items()},
         }
 
+    satellite_images, satellite_observations = satellite_counts(result)
     return {
         "format": 1,
         "converged": bool(result.converged),
@@ -47,9 +49,9 @@ def report_dict(result: BundleResult) -> dict:
         "sigma0": _number(result.sigma0, 4),
         "redundancy": int(result.redundancy),
         "counts": {
-            "images": int(len(block.images)),
+            "images": int(len(block.images)) + satellite_images,
             "points": int(len(bundle.point_ids) - len(result.dropped_points)),
-            "image_observations": int(np.sum(result.observation_active)),
+            "image_observations": int(np.sum(result.observation_active)) + satellite_observations,
             "control_points": int(len(bundle.control_index)),
             "check_points": int(len(bundle.check_index)),
         },
@@ -61,6 +63,7 @@ def report_dict(result: BundleResult) -> dict:
         ],
         **({"self_calibration": _self_calibration_json(result)} if result.self_calibration else {}),
         **({"excluded_points": excluded_points(result)} if excluded_points(result) else {}),
+        **satellite_report(result),
     }
 
 
@@ -174,22 +177,33 @@ def points_csv(result: BundleResult) -> str:
 
 
 def residuals_csv(result: BundleResult) -> str:
-    group = result.bundle.problem.group("image_points")
-    v = np.where(result.observation_active[:, None], result.residuals_px, np.nan)
-    cols = [list(group.labels["point"]), list(group.labels["image"]), v[:, 0].tolist(), v[:, 1].tolist()]
+    """Residuals of every image observation: frame images, then satellite images."""
+    names = [g.name for g in result.bundle.problem.residual_groups]
     header = ["point", "image", "v_col", "v_row"]
     formats = ["s", "s", "%.4f", "%.4f"]
-    if result.snooping and result.w is not None and result.redundancy_numbers is not None:
-        # One w and one redundancy per image point: its larger |w| component, its mean redundancy.
-        w = result.w[np.arange(len(result.w)), np.nanargmax(np.abs(np.nan_to_num(result.w, nan=0.0)), axis=1)]
-        cols += [np.where(result.observation_active, w, np.nan).tolist(), result.redundancy_numbers.mean(axis=1).tolist()]
+    snooping = result.snooping and (result.w is not None or "image_points" not in names)
+    if snooping:
         header += ["w", "redundancy"]
         formats += ["%.3f", "%.4f"]
     if result.robust_weights is not None:
-        cols.append(result.robust_weights.tolist())
         header.append("weight")
         formats.append("%.4f")
-    return _csv(header, cols, formats)
+    cols = [[] for _ in header]
+    if "image_points" in names:
+        group = result.bundle.problem.group("image_points")
+        v = np.where(result.observation_active[:, None], result.residuals_px, np.nan)
+        cols = [list(group.labels["point"]), list(group.labels["image"]), v[:, 0].tolist(), v[:, 1].tolist()]
+        if snooping:
+            if result.w is not None and result.redundancy_numbers is not None:
+                # One w and one redundancy per image point: its larger |w| component, its mean redundancy.
+                w = result.w[np.arange(len(result.w)), np.nanargmax(np.abs(np.nan_to_num(result.w, nan=0.0)), axis=1)]
+                cols += [np.where(result.observation_active, w, np.nan).tolist(),
+                         result.redundancy_numbers.mean(axis=1).tolist()]
+            else:
+                cols += [[np.nan] * len(v), [np.nan] * len(v)]
+        if result.robust_weights is not None:
+            cols.append(result.robust_weights.tolist())
+    return _csv(header, with_satellite_rows(result, header, cols), formats)
 
 
 def cameras_toml(result: BundleResult) -> str:
@@ -315,7 +329,9 @@ def report_text(result: BundleResult, report: dict) -> str:
     out.write(summary_text(result.summary, report))
     out.write(excluded_points_text(result))
     out.write(ground_differences_text(report))
-    out.write("\n  Interior orientation (mm)\n")
+    out.write(satellite_text(result))
+    if b.camera_ids:
+        out.write("\n  Interior orientation (mm)\n")
     for i, camera_id in enumerate(b.camera_ids):
         f, x0, y0 = result.interior[i]
         sf, sx0, sy0 = result.interior_sigma[i]
@@ -373,4 +389,5 @@ def result_files(result: BundleResult) -> dict:
         "points.csv": points_csv(result),
         "residuals.csv": residuals_csv(result),
         "cameras.toml": cameras_toml(result),
+        **satellite_files(result),
     }

@@ -65,10 +65,22 @@ def test_content_of_wrong_type_is_refused_before_writing(earlier):
     assert contents(earlier) == before
 
 
-@pytest.mark.parametrize("name", ["../evil.txt", "sub/file.csv", "", "..", "."])
-def test_file_names_must_be_plain(earlier, name):
+@pytest.mark.parametrize("name", ["../evil.txt", "sub/../../file.csv", "/etc/file.csv", "a//b", "", "..", ".",
+                                  "models/"])
+def test_file_names_must_stay_below_the_folder(earlier, name):
     with pytest.raises(InputError):
         write_files_atomically(earlier, {name: "x"})
+    assert not (earlier.parent / "evil.txt").exists()
+
+
+def test_files_in_a_subfolder_are_written_with_the_others(earlier):
+    before = contents(earlier)
+    write_files_atomically(earlier, {"report.txt": "new", "models/a.rpb": "rpc a", "models/b.rpb": "rpc b"})
+    assert (earlier / "models" / "a.rpb").read_text() == "rpc a"
+    assert (earlier / "models" / "b.rpb").read_text() == "rpc b"
+    assert (earlier / "report.txt").read_text() == "new"
+    assert sorted(p.name for p in (earlier / "models").iterdir()) == ["a.rpb", "b.rpb"]  # no temporaries left
+    assert set(before) <= set(listing(earlier))
 
 
 def test_failure_while_writing_a_temporary(earlier, monkeypatch):
