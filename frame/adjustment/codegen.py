@@ -2,11 +2,13 @@
 
 Calling a ``casadi.Function`` once per observation, or even its ``map`` with numpy arrays, costs
 far more than the arithmetic (DESIGN.md: 284 ms for the BAL Dubrovnik-16 Jacobians through
-``map``, 9 ms through generated C).  So the Function is turned into C, a loop over the batch is
-appended, the file is compiled once with the machine's C compiler and cached on disk under a key
-made of the Function's serialisation, and every later evaluation is one call through ctypes with
-pointers into numpy arrays.  Where no compiler works, the CasADi virtual machine evaluates a
-mapped Function instead (same results, slower).
+``map``, 9 ms through generated C).  So the Function is turned into C, the batch loop of
+``frame/native/src/casadi_batch.c`` is appended, and the file is built once by :mod:`frame.native`
+(cached on disk under a key of the Function's serialisation, the flags, the compiler and the CPU
+target); every later evaluation is one call through ctypes with pointers into numpy arrays.
+Where no compiler works (or ``PUSHBROOM_NO_CODEGEN`` is set), the CasADi virtual machine
+evaluates a mapped Function instead (same equations, slower; :mod:`frame.native` says so once
+per process).
 
 Layout: input ``i`` is an (n, n_in_i) C-contiguous float64 array (observation-major); output
 ``j`` of shape (rows, cols) in CasADi is returned as (n, rows, cols), C-contiguous from the
@@ -17,78 +19,48 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
-import os
-import shutil
-import subprocess
-import sys
-import tempfile
-import threading
-from pathlib import Path
+import re
 
 import casadi as ca
 import numpy as np
 
-__all__ = ["BatchFunction", "cache_directory", "compiler_available"]
+from .. import native
 
-_lock = threading.Lock()
-_loaded: dict = {}
+__all__ = ["BatchFunction"]
 
-_BATCH_LOOP = r"""
-#include <stdlib.h>
-/* Rows and columns of every output: CasADi writes each column-major into a scratch buffer, the
-   loop stores it row-major, so every output is one C-ordered (n, rows, cols) array. */
-static const long long {name}_out_rows[] = {{{out_rows}}};
-static const long long {name}_out_cols[] = {{{out_cols}}};
-CASADI_SYMBOL_EXPORT int {name}_batch(long long n, const double** inputs, const long long* in_sizes,
-                                      const long long** rows, double** outputs, const long long* out_sizes) {{
-  casadi_int sz_arg, sz_res, sz_iw, sz_w;
-  if ({name}_work(&sz_arg, &sz_res, &sz_iw, &sz_w)) return 1;
-  const casadi_real** arg = (const casadi_real**) malloc(sizeof(casadi_real*) * (sz_arg + 1));
-  casadi_real** res = (casadi_real**) malloc(sizeof(casadi_real*) * (sz_res + 1));
-  casadi_int* iw = (casadi_int*) malloc(sizeof(casadi_int) * (sz_iw + 1));
-  casadi_real* w = (casadi_real*) malloc(sizeof(casadi_real) * (sz_w + 1));
-  long long total = 0;
-  for (int j = 0; j < {n_out}; ++j) total += out_sizes[j];
-  casadi_real* scratch = (casadi_real*) malloc(sizeof(casadi_real) * (total + 1));
-  int status = 0;
-  for (int j = 0, offset = 0; j < {n_out}; offset += out_sizes[j], ++j) res[j] = scratch + offset;
-  for (long long k = 0; k < n; ++k) {{
-    /* rows[i]: the row of input i for observation k (a gather), or NULL for row k */
-    for (int i = 0; i < {n_in}; ++i) arg[i] = inputs[i] + (rows[i] ? rows[i][k] : k) * in_sizes[i];
-    if ({name}(arg, res, iw, w, 0)) {{ status = 2; break; }}
-    for (int j = 0; j < {n_out}; ++j) {{
-      const long long rows = {name}_out_rows[j], cols = {name}_out_cols[j];
-      double* out = outputs[j] + k * out_sizes[j];
-      for (long long r = 0; r < rows; ++r)
-        for (long long c = 0; c < cols; ++c) out[r * cols + c] = res[j][c * rows + r];
-    }}
-  }}
-  free(arg); free(res); free(iw); free(w); free(scratch);
-  return status;
-}}
-"""
+#: Options of CasADi's code generator (part of every kernel's identity).
+_GENERATOR_OPTIONS = {"with_header": False, "casadi_int": "long long"}
 
 
-def cache_directory() -> Path:
-    """Where compiled kernels live: ``$PUSHBROOM_CACHE_DIR`` or ``~/.cache/pushbroom-orientation``."""
-    base = os.environ.get("PUSHBROOM_CACHE_DIR")
-    if base:
-        return Path(base)
-    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "pushbroom-orientation"
+def _build_unit(function: ca.Function) -> tuple:
+    """The :class:`frame.native.BuildUnit` of ``function``'s batch kernel, and its entry point's name.
 
+    Its identity is what the generated text is a function of (the Function's serialisation, the
+    CasADi version, the generator's options and the batch loop), so that a cached kernel is found
+    without generating the C again.
+    """
+    loop = native.source_file("casadi_batch.c")
+    serialised = function.serialize()
+    identity = "\n".join([serialised, ca.__version__, repr(sorted(_GENERATOR_OPTIONS.items())), loop])
+    # The kernel is renamed after its identity so that several kernels can share one process.
+    name = "k" + hashlib.sha256(identity.encode()).hexdigest()[:24]
 
-def _compiler() -> str | None:
-    if os.environ.get("PUSHBROOM_NO_CODEGEN"):
-        return None
-    for name in (os.environ.get("CC"), "cc", "gcc", "clang"):
-        if name and shutil.which(name):
-            return shutil.which(name)
-    return None
+    def source() -> str:
+        symbols = [function.sx_in(i) for i in range(function.n_in())]
+        renamed = ca.Function(name, symbols, function.call(symbols))
+        generator = ca.CodeGenerator(f"{name}.c", dict(_GENERATOR_OPTIONS))
+        generator.add(renamed)
+        return generator.dump() + "\n" + loop
 
-
-def compiler_available() -> bool:
-    """True when a C compiler is found and code generation is not disabled."""
-    return _compiler() is not None
+    defines = (
+        ("BATCH_FUNCTION", name),
+        ("BATCH_N_IN", function.n_in()),
+        ("BATCH_N_OUT", function.n_out()),
+        ("BATCH_OUT_ROWS", ",".join(str(function.size1_out(j)) for j in range(function.n_out()))),
+        ("BATCH_OUT_COLS", ",".join(str(function.size2_out(j)) for j in range(function.n_out()))),
+    )
+    stem = "residual_" + re.sub(r"[^A-Za-z0-9_]", "_", function.name())[:40]
+    return native.BuildUnit(stem, source, defines=defines, identity=identity), f"{name}_batch"
 
 
 class BatchFunction:
@@ -117,16 +89,14 @@ class BatchFunction:
         self._c_function = None
         self.backend = "vm"
         if backend in ("auto", "c"):
+            unit, symbol = _build_unit(function)
             try:
-                self._c_function = _load_compiled(function)
+                self._c_function = native.function(unit, symbol, [ctypes.c_longlong] + [ctypes.c_void_p] * 5)
                 self.backend = "c"
-            except (OSError, subprocess.CalledProcessError, RuntimeError) as exc:
+            except native.NativeCodeUnavailable as exc:
                 if backend == "c":
                     raise RuntimeError(f"compiling {function.name()} failed: {exc}") from exc
-                print(
-                    f"note: generated C for {function.name()} unavailable ({exc}); using the CasADi virtual machine",
-                    file=sys.stderr,
-                )
+                native.report_fallback(str(exc))
 
     def __call__(self, *inputs: np.ndarray, rows=None, out=None) -> list:
         """Evaluate for n observations; inputs (n, n_in_i), outputs (n, rows, cols).
@@ -208,53 +178,3 @@ def _usable_output(array, shape) -> bool:
         and array.flags.c_contiguous
         and array.flags.writeable
     )
-
-
-def _load_compiled(function: ca.Function):
-    """Compile (or reuse from the cache) the batch kernel of ``function``; return the ctypes entry."""
-    digest = hashlib.sha256()
-    digest.update(function.serialize().encode())
-    digest.update(ca.__version__.encode())
-    digest.update(_BATCH_LOOP.encode())
-    key = digest.hexdigest()[:24]
-    if os.environ.get("PUSHBROOM_NO_CODEGEN"):
-        # Checked before the table of loaded kernels, so that it also holds for kernels this
-        # process compiled or loaded before the variable was set.
-        raise RuntimeError("code generation is disabled (PUSHBROOM_NO_CODEGEN is set)")
-    with _lock:
-        if key in _loaded:
-            return _loaded[key]
-        compiler = _compiler()
-        if compiler is None:
-            raise RuntimeError("no C compiler found (set CC, or PUSHBROOM_NO_CODEGEN is set)")
-        directory = cache_directory()
-        directory.mkdir(parents=True, exist_ok=True)
-        library = directory / f"kernel_{key}.so"
-        name = f"k{key}"
-        if not library.exists():
-            # The kernel is renamed after its key so that several kernels can share one process.
-            symbols = [function.sx_in(i) for i in range(function.n_in())]
-            renamed = ca.Function(name, symbols, function.call(symbols))
-            generator = ca.CodeGenerator(f"{name}.c", {"with_header": False, "casadi_int": "long long"})
-            generator.add(renamed)
-            rows = ", ".join(str(function.size1_out(j)) for j in range(function.n_out()))
-            cols = ", ".join(str(function.size2_out(j)) for j in range(function.n_out()))
-            source = generator.dump() + _BATCH_LOOP.format(
-                name=name, n_in=function.n_in(), n_out=function.n_out(), out_rows=rows, out_cols=cols
-            )
-            with tempfile.TemporaryDirectory(dir=directory) as scratch:
-                c_file = Path(scratch) / f"{name}.c"
-                c_file.write_text(source)
-                tmp_library = Path(scratch) / f"{name}.so"
-                subprocess.run(
-                    [compiler, "-O3", "-march=native", "-fPIC", "-shared", "-o", str(tmp_library), str(c_file), "-lm"],
-                    check=True,
-                    capture_output=True,
-                )
-                os.replace(tmp_library, library)
-        handle = ctypes.CDLL(str(library))
-        entry = getattr(handle, f"{name}_batch")
-        entry.restype = ctypes.c_int
-        entry.argtypes = [ctypes.c_longlong] + [ctypes.c_void_p] * 5
-        _loaded[key] = entry
-        return entry

@@ -3,11 +3,12 @@
 Forming the normal equations is a few block operations repeated over every observation and every
 pair of point incidences.  numpy does each as several passes over memory (a gather, a stacked
 matrix product, a sort-free scatter by ``bincount`` per component) with large temporaries; a
-tight C loop does gather, product and accumulation in one pass.  The C source below is compiled
-once per combination of block sizes (compile-time constants, so that the tiny products are
-unrolled) with the machine's C compiler and cached on disk (like the generated residual code of
-:mod:`frame.adjustment.codegen`, keyed by a hash of the source); when no compiler works, or
-``PUSHBROOM_NO_CODEGEN`` is set, :func:`available` is False and callers use their numpy path.
+tight C loop does gather, product and accumulation in one pass.  The C sources
+(``frame/native/src/<kernel>.c``) are built by :mod:`frame.native` once per combination of block
+sizes (compile-time constants passed as ``-D`` flags, so that the tiny products are unrolled) and
+cached on disk like the generated residual code of :mod:`frame.adjustment.codegen`; when no
+compiler works, or ``PUSHBROOM_NO_CODEGEN`` is set, :func:`available` is False and callers use
+their numpy path.
 
 Kernels (all arrays C-contiguous float64 / int64; every index is checked against its array
 before anything is written and an out-of-range one raises IndexError, unless ``check=False``:
@@ -32,250 +33,48 @@ a second pass over millions of pair indices per iteration costs a tenth of the s
 
 from __future__ import annotations
 
-import ctypes
-import hashlib
-import os
-import subprocess
-import tempfile
-import threading
-from pathlib import Path
-
 import numpy as np
 
-from .codegen import _compiler, cache_directory
+from .. import native
+from ..native import DBL, I64, INT, PTR
 
-__all__ = ["available", "compile_library", "gram_scatter", "pair_products", "matmul_gather_scatter", "scatter_rows",
-           "scale_rows_columns", "quadratic_rows", "strided_block_matmul"]
+__all__ = ["available", "gram_scatter", "pair_products", "matmul_gather_scatter", "scatter_rows",
+           "scale_rows_columns", "quadratic_rows", "strided_block_matmul", "group_normal_equations"]
 
-#: Kernels whose block sizes are compile-time constants (S1, S2, S3): the compiler unrolls and
-#: vectorises the tiny products, about three times faster than the same loops over run-time sizes.
-_SIZED_SOURCE = {
-    # out[index[i]] += sign * A_i^T B_i, A (n, S1=m, S2=ka), B (n, m, S3=kb)
-    "gram_scatter": r"""
-int kernel(i64 n, const double* A, const double* B, const i64* index, i64 n_out, double* out, double sign,
-           int check) {
-  if (check) for (i64 i = 0; i < n; ++i) if ((unsigned long long) index[i] >= (unsigned long long) n_out) return 1;
-  for (i64 i = 0; i < n; ++i) {
-    const double* a = A + i * S1 * S2;
-    const double* b = B + i * S1 * S3;
-    double* o = out + index[i] * S2 * S3;
-    for (int p = 0; p < S2; ++p)
-      for (int q = 0; q < S3; ++q) {
-        double s = 0.0;
-        for (int r = 0; r < S1; ++r) s += a[r * S2 + p] * b[r * S3 + q];
-        o[p * S3 + q] += sign * s;
-      }
-  }
-  return 0;
-}
-""",
-    # out[slot[p]] -= Y[ia[p]] W[ib[p]]^T, Y (n_y, S1=ka, S3=d), W (n_w, S2=kb, d)
-    "pair_products": r"""
-int kernel(i64 n, const i64* ia, i64 n_y, const i64* ib, i64 n_w, const i64* slot, i64 n_out,
-           const double* Y, const double* W, double* out, int check) {
-  typedef unsigned long long u64;
-  if (check) for (i64 p = 0; p < n; ++p)
-    if ((u64) ia[p] >= (u64) n_y || (u64) ib[p] >= (u64) n_w || (u64) slot[p] >= (u64) n_out) return 1;
-  for (i64 p = 0; p < n; ++p) {
-    const double* y = Y + ia[p] * S1 * S3;
-    const double* w = W + ib[p] * S2 * S3;
-    double* o = out + slot[p] * S1 * S2;
-    for (int u = 0; u < S1; ++u)
-      for (int v = 0; v < S2; ++v) {
-        double s = 0.0;
-        for (int k = 0; k < S3; ++k) s += y[u * S3 + k] * w[v * S3 + k];
-        o[u * S2 + v] -= s;
-      }
-  }
-  return 0;
-}
-""",
-    # out[out_index[i]] += sign * A_i B[b_index[i]], A (n, S1=p, S2=q) or, with S4, A_i^T and
-    # A (n, q, p); B (n_b, q, S3=r)
-    "matmul_gather_scatter": r"""
-int kernel(i64 n, const double* A, const double* B, const i64* b_index, i64 n_b, const i64* out_index,
-           i64 n_out, double* out, double sign, int check, int overwrite) {
-  typedef unsigned long long u64;
-  if (check) for (i64 i = 0; i < n; ++i)
-    if ((u64) b_index[i] >= (u64) n_b || (u64) (out_index ? out_index[i] : i) >= (u64) n_out) return 1;
-  for (i64 i = 0; i < n; ++i) {
-    const double* a = A + i * S1 * S2;
-    const double* b = B + b_index[i] * S2 * S3;
-    double* o = out + (out_index ? out_index[i] : i) * S1 * S3;
-    for (int u = 0; u < S1; ++u)
-      for (int v = 0; v < S3; ++v) {
-        double s = 0.0;
-        for (int k = 0; k < S2; ++k) s += (S4 ? a[k * S1 + u] : a[u * S2 + k]) * b[k * S3 + v];
-        o[u * S3 + v] = (overwrite ? 0.0 : o[u * S3 + v]) + sign * s;
-      }
-  }
-  return 0;
-}
-""",
-    # J_i[r, c] *= row_scale[i, r] * column_scale[index[i], c] in place, J (n, S1=m, S2=k); either
-    # scale may be NULL (then 1)
-    "scale_rows_columns": r"""
-int kernel(i64 n, double* J, const double* row_scale, const i64* index, i64 n_blocks, const double* column_scale,
-           int check) {
-  if (check && column_scale)
-    for (i64 i = 0; i < n; ++i) if ((unsigned long long) index[i] >= (unsigned long long) n_blocks) return 1;
-  for (i64 i = 0; i < n; ++i) {
-    double* j = J + i * S1 * S2;
-    const double* c = column_scale ? column_scale + index[i] * S2 : 0;
-    for (int r = 0; r < S1; ++r) {
-      const double s = row_scale ? row_scale[i * S1 + r] : 1.0;
-      for (int q = 0; q < S2; ++q) j[r * S2 + q] *= c ? s * c[q] : s;
-    }
-  }
-  return 0;
-}
-""",
-    # out[i, r] += factor * A_i[r, :] Q_i B_i[r, :]^T, A (n, S1=m, S2=ka), B (n, m, S3=kb), Q_i the
-    # (ka, kb) block at Q + base[i] with row stride ld: per-observation quadratic forms
-    "quadratic_rows": r"""
-int kernel(i64 n, const double* A, const double* B, const double* Q, i64 n_q, const i64* base, i64 ld,
-           double* out, double factor, int check) {
-  if (check) for (i64 i = 0; i < n; ++i)
-    if (base[i] < 0 || base[i] + (S2 - 1) * ld + S3 > n_q) return 1;
-  for (i64 i = 0; i < n; ++i) {
-    const double* q = Q + base[i];
-    for (int r = 0; r < S1; ++r) {
-      const double* a = A + (i * S1 + r) * S2;
-      const double* b = B + (i * S1 + r) * S3;
-      double s = 0.0;
-      for (int u = 0; u < S2; ++u) {
-        double t = 0.0;
-        for (int v = 0; v < S3; ++v) t += q[u * ld + v] * b[v];
-        s += a[u] * t;
-      }
-      out[i * S1 + r] += factor * s;
-    }
-  }
-  return 0;
-}
-""",
-    # out[out_index[p]] += sign * Q_p Y[y_index[p]], Q_p the (S1, S2) block at Q + base[p] with row
-    # stride ld, Y (n_y, S2, S3), out (n_out, S1, S3)
-    "strided_block_matmul": r"""
-int kernel(i64 n, const double* Q, i64 n_q, const i64* base, i64 ld, const double* Y, i64 n_y, const i64* y_index,
-           double* out, i64 n_out, const i64* out_index, double sign, int check) {
-  typedef unsigned long long u64;
-  if (check) for (i64 p = 0; p < n; ++p)
-    if (base[p] < 0 || base[p] + (S1 - 1) * ld + S2 > n_q || (u64) y_index[p] >= (u64) n_y
-        || (u64) out_index[p] >= (u64) n_out) return 1;
-  for (i64 p = 0; p < n; ++p) {
-    const double* q = Q + base[p];
-    const double* y = Y + y_index[p] * S2 * S3;
-    double* o = out + out_index[p] * S1 * S3;
-    for (int u = 0; u < S1; ++u)
-      for (int v = 0; v < S3; ++v) {
-        double s = 0.0;
-        for (int k = 0; k < S2; ++k) s += q[u * ld + k] * y[k * S3 + v];
-        o[u * S3 + v] += sign * s;
-      }
-  }
-  return 0;
-}
-""",
-}
-
-_SCATTER_SOURCE = r"""
-typedef long long i64;
-int scatter_rows(i64 n, i64 w, const i64* index, i64 n_out, const double* values, double* out, int check) {
-  if (check) for (i64 i = 0; i < n; ++i) if ((unsigned long long) index[i] >= (unsigned long long) n_out) return 1;
-  for (i64 i = 0; i < n; ++i) {
-    const double* v = values + i * w;
-    double* o = out + index[i] * w;
-    for (i64 j = 0; j < w; ++j) o[j] += v[j];
-  }
-  return 0;
-}
-"""
-
-_i64_t, _ptr, _dbl = ctypes.c_longlong, ctypes.c_void_p, ctypes.c_double
+#: Argument types of every kernel of ``frame/native/src``; the sized ones (block sizes S1, S2,
+#: ...) are built once per size combination, about three times faster than loops over run-time sizes.
 _ARGTYPES = {
-    "gram_scatter": [_i64_t, _ptr, _ptr, _ptr, _i64_t, _ptr, _dbl, ctypes.c_int],
-    "pair_products": [_i64_t, _ptr, _i64_t, _ptr, _i64_t, _ptr, _i64_t, _ptr, _ptr, _ptr, ctypes.c_int],
-    "matmul_gather_scatter": [_i64_t, _ptr, _ptr, _ptr, _i64_t, _ptr, _i64_t, _ptr, _dbl, ctypes.c_int, ctypes.c_int],
-    "scale_rows_columns": [_i64_t, _ptr, _ptr, _ptr, _i64_t, _ptr, ctypes.c_int],
-    "quadratic_rows": [_i64_t, _ptr, _ptr, _ptr, _i64_t, _ptr, _i64_t, _ptr, _dbl, ctypes.c_int],
-    "strided_block_matmul": [_i64_t, _ptr, _i64_t, _ptr, _i64_t, _ptr, _i64_t, _ptr, _ptr, _i64_t, _ptr, _dbl, ctypes.c_int],
+    "gram_scatter": [I64, PTR, PTR, PTR, I64, PTR, DBL, INT],
+    "pair_products": [I64, PTR, I64, PTR, I64, PTR, I64, PTR, PTR, PTR, INT],
+    "matmul_gather_scatter": [I64, PTR, PTR, PTR, I64, PTR, I64, PTR, DBL, INT, INT],
+    "scale_rows_columns": [I64, PTR, PTR, PTR, I64, PTR, INT],
+    "quadratic_rows": [I64, PTR, PTR, PTR, I64, PTR, I64, PTR, DBL, INT],
+    "strided_block_matmul": [I64, PTR, I64, PTR, I64, PTR, I64, PTR, PTR, I64, PTR, DBL, INT],
+    "scatter_rows": [I64, I64, PTR, I64, PTR, PTR, INT],
+    "group_normal_equations": [I64] + [PTR] * 13,
 }
 
-_lock = threading.Lock()
-_entries: dict = {}
-_failed = None
 
-
-def _compile(source: str, stem: str, flags: tuple = ()):
-    """Compile ``source`` into the cache (once, keyed by its hash and ``flags``) and load it."""
-    compiler = _compiler()
-    if compiler is None:
-        raise RuntimeError("no C compiler found")
-    keyed = source + "\n// flags: " + " ".join(flags) if flags else source  # unchanged keys without flags
-    key = hashlib.sha256(keyed.encode()).hexdigest()[:24]
-    directory = cache_directory()
-    directory.mkdir(parents=True, exist_ok=True)
-    library = directory / f"{stem}_{key}.so"
-    if not library.exists():
-        with tempfile.TemporaryDirectory(dir=directory) as scratch:
-            c_file = Path(scratch) / f"{stem}.c"
-            c_file.write_text(source)
-            tmp = Path(scratch) / f"{stem}.so"
-            subprocess.run(
-                [compiler, "-O3", "-march=native", "-fPIC", "-shared", *flags, "-o", str(tmp), str(c_file)],
-                check=True,
-                capture_output=True,
-            )
-            os.replace(tmp, library)
-    return ctypes.CDLL(str(library))
-
-
-def compile_library(source: str, stem: str, flags: tuple = ()) -> ctypes.CDLL:
-    """Compile C ``source`` once into the kernel cache (keyed by a hash of source and flags) and load it.
-
-    For kernels of other modules; raises OSError, subprocess.CalledProcessError or RuntimeError
-    (no compiler) when it cannot.  ``flags`` are extra compiler options, e.g. ``-ffp-contract=off``
-    for a kernel that must reproduce numpy's rounding operation for operation.
-    """
-    return _compile(source, stem, tuple(flags))
+def _unit(name: str, defines: tuple = ()) -> native.BuildUnit:
+    stem = name + "".join(f"_{value}" for _, value in defines if str(value).isdigit())
+    return native.BuildUnit(stem, native.source_file(f"{name}.c"), defines=defines)
 
 
 def _entry(name: str, sizes: tuple = ()):
-    """The ctypes entry of kernel ``name`` for block sizes ``sizes`` (compiled on first use)."""
-    global _failed
-    key = (name, sizes)
-    entry = _entries.get(key)
-    if entry is not None:
-        return entry
-    with _lock:
-        if key in _entries:
-            return _entries[key]
-        if name == "scatter_rows":
-            handle = _compile(_SCATTER_SOURCE, "scatter")
-            entry = handle.scatter_rows
-            entry.argtypes = [_i64_t, _i64_t, _ptr, _i64_t, _ptr, _ptr, ctypes.c_int]
-        else:
-            header = "typedef long long i64;\n" + "".join(f"#define S{i + 1} {int(v)}\n" for i, v in enumerate(sizes))
-            handle = _compile(header + _SIZED_SOURCE[name], f"{name}_{'x'.join(map(str, sizes))}")
-            entry = handle.kernel
-            entry.argtypes = _ARGTYPES[name]
-        entry.restype = ctypes.c_int
-        _entries[key] = entry
-        return entry
+    """The ctypes entry of kernel ``name`` for block sizes ``sizes`` (S1, S2, ...), built on first use.
+
+    Raises :class:`frame.native.NativeCodeUnavailable` when it cannot be had.
+    """
+    defines = tuple((f"S{i + 1}", int(v)) for i, v in enumerate(sizes))
+    return native.function(_unit(name, defines), name, _ARGTYPES[name])
 
 
 def available() -> bool:
-    """True when the compiled kernels can be used (a compiler, and codegen not disabled)."""
-    global _failed
-    if os.environ.get("PUSHBROOM_NO_CODEGEN") or _failed is not None:
-        return False
-    try:
-        _entry("scatter_rows")
-    except (OSError, subprocess.CalledProcessError, RuntimeError) as exc:
-        _failed = exc
-        return False
-    return True
+    """True when the compiled kernels can be used (a compiler, and codegen not disabled).
+
+    When they cannot, the first call of a process says so on stderr (:mod:`frame.native`).
+    """
+    return native.function_or_none(_unit("scatter_rows"), "scatter_rows", _ARGTYPES["scatter_rows"]) is not None
 
 
 def _f64(a):
@@ -495,54 +294,11 @@ def strided_block_matmul(Q, base, ld: int, rows: int, Y, y_index, out, out_index
         _check_status(status, "strided_block_matmul")
 
 
-def _group_source(m: int, dims: tuple, pairs: tuple, point_dim: int) -> str:
-    """C source of the fused normal-equation pass of one residual-group layout.
-
-    Straight-line loops with literal bounds for every block product, so the compiler unrolls
-    each (the generic kernels above are instantiated the same way, by block sizes).
-    """
-    lines = ["typedef long long i64;", "typedef unsigned long long u64;",
-             "int kernel(i64 n, const double* R, const double** J, const i64** node, double** B, const i64** slot,",
-             "           double** U, const i64* limit, const double* JE, const i64* point, double* V, double* BE,",
-             "           const i64** incidence, double** W) {",
-             "  /* limit: n_nodes per reduced input, n_slots per pair, n_points, n_incidences per input */"]
-    nr, np_ = len(dims), len(pairs)
-    checks = [f"(u64) node[{a}][i] >= (u64) limit[{a}]" for a in range(nr)]
-    checks += [f"(u64) slot[{q}][i] >= (u64) limit[{nr + q}]" for q in range(np_)]
-    if point_dim:
-        checks.append(f"(u64) point[i] >= (u64) limit[{nr + np_}]")
-        checks += [f"(u64) incidence[{a}][i] >= (u64) limit[{nr + np_ + 1 + a}]" for a in range(nr)]
-    if checks:
-        lines.append("  for (i64 i = 0; i < n; ++i) if (" + " || ".join(checks) + ") return 1;")
-    lines.append("  for (i64 i = 0; i < n; ++i) {")
-    lines.append(f"    const double* r = R + i * {m};")
-    for a, k in enumerate(dims):
-        lines.append(f"    const double* j{a} = J[{a}] + i * {m * k};")
-    if point_dim:
-        lines.append(f"    const double* je = JE + i * {m * point_dim};")
-
-    def gram(x, kx, y, ky, target, sign):
-        return [f"    {{ double* o = {target};",
-                f"      for (int p = 0; p < {kx}; ++p) for (int q = 0; q < {ky}; ++q) {{",
-                "        double s = 0.0;",
-                f"        for (int t = 0; t < {m}; ++t) s += {x}[t * {kx} + p] * {y}[t * {ky} + q];",
-                f"        o[p * {ky} + q] {sign}= s; }} }}"]
-
-    for q, (a, b) in enumerate(pairs):
-        lines += gram(f"j{a}", dims[a], f"j{b}", dims[b], f"U[{q}] + slot[{q}][i] * {dims[a] * dims[b]}", "+")
-    for a, k in enumerate(dims):
-        lines += gram(f"j{a}", k, "r", 1, f"B[{a}] + node[{a}][i] * {k}", "-")
-    if point_dim:
-        d = point_dim
-        lines += gram("je", d, "je", d, f"V + point[i] * {d * d}", "+")
-        lines += gram("je", d, "r", 1, f"BE + point[i] * {d}", "-")
-        for a, k in enumerate(dims):
-            lines += gram(f"j{a}", k, "je", d, f"W[{a}] + incidence[{a}][i] * {k * d}", "+")
-    lines += ["  }", "  return 0;", "}"]
-    return "\n".join(lines) + "\n"
-
-
-_group_entries: dict = {}
+def _group_defines(m: int, dims: tuple, pairs: tuple, point_dim: int) -> tuple:
+    """The -D layout of ``group_normal_equations.c`` for one residual group (see that file)."""
+    inputs = " ".join(f"INPUT({a},{k})" for a, k in enumerate(dims))
+    pair_list = " ".join(f"PAIR({q},{a},{b},{dims[a]},{dims[b]})" for q, (a, b) in enumerate(pairs))
+    return (("GROUP_M", int(m)), ("GROUP_INPUTS", inputs), ("GROUP_PAIRS", pair_list), ("GROUP_POINT_DIM", int(point_dim)))
 
 
 def group_normal_equations(residual, reduced, pairs, point=None):
@@ -597,19 +353,13 @@ def group_normal_equations(residual, reduced, pairs, point=None):
             raise ValueError(f"every index array must have shape ({n},), found {array.shape}")
     if n == 0:
         return
-    key = (m, dims, tuple((a, b) for a, b, _, _ in pairs), d)
-    entry = _group_entries.get(key)
-    if entry is None:
-        with _lock:
-            source = _group_source(m, dims, key[2], d)
-            digest = hashlib.sha256(source.encode()).hexdigest()[:12]
-            entry = _compile(source, f"group_{digest}").kernel
-            entry.argtypes = [_i64_t] + [_ptr] * 13
-            entry.restype = ctypes.c_int
-            _group_entries[key] = entry
+    defines = _group_defines(m, dims, tuple((a, b) for a, b, _, _ in pairs), d)
+    stem = f"group_normal_equations_{m}_{'x'.join(map(str, dims)) or 'none'}_{len(pairs)}_{d}"
+    unit = native.BuildUnit(stem, native.source_file("group_normal_equations.c"), defines=defines)
+    entry = native.function(unit, "group_normal_equations", _ARGTYPES["group_normal_equations"])
 
     def pointers(arrays):
-        return (ctypes.c_void_p * max(len(arrays), 1))(*[a.ctypes.data for a in arrays])
+        return (PTR * max(len(arrays), 1))(*[a.ctypes.data for a in arrays])
 
     limit = np.asarray(limits, dtype=np.int64)
     keep = [jac, nodes, b_out, slots, u_out, limit]  # alive during the call

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .compiled import I64, INT, PTR, load_kernel
+from frame.native import I64, INT, PTR, load_kernel
 
 __all__ = ["MAX_ORDER", "interpolate_pose"]
 

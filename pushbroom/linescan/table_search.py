@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .compiled import DBL, I64, INT, PTR, failure, load_kernel
+from frame.native import DBL, I64, INT, PTR, failure, load_kernel
 
 __all__ = ["compiled_available", "table_search", "table_search_numpy"]
 

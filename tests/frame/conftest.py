@@ -23,3 +23,17 @@ def four_images():
                           [110.0, 450.0, 995.0], [505.0, 440.0, 1005.0]])
     opk = np.radians([[1.0, -2.0, 0.5], [-1.5, 1.0, -1.0], [2.0, 1.5, 179.0], [-0.5, -1.0, -178.5]])
     return positions, rotation_matrix(opk[:, 0], opk[:, 1], opk[:, 2]), 100.0
+
+
+@pytest.fixture
+def fresh_native(tmp_path, monkeypatch):
+    """frame.native as in a new process: an empty kernel cache in ``tmp_path``, nothing loaded,
+    no fallback note printed yet, code generation enabled; the registry is reset again afterwards."""
+    from frame.native import registry
+
+    cache = tmp_path / "kernel-cache"
+    monkeypatch.setenv("PUSHBROOM_CACHE_DIR", str(cache))
+    monkeypatch.delenv("PUSHBROOM_NO_CODEGEN", raising=False)
+    registry.reset()
+    yield cache
+    registry.reset()

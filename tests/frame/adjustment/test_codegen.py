@@ -6,8 +6,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from frame.adjustment import codegen
-from frame.adjustment.codegen import BatchFunction, cache_directory, compiler_available
+from frame.adjustment.codegen import BatchFunction
+from frame.native import build, cache_directory, compiler_available, registry
 
 needs_compiler = pytest.mark.skipif(not compiler_available(), reason="no C compiler (or PUSHBROOM_NO_CODEGEN set)")
 
@@ -33,13 +33,10 @@ def random_inputs(n, seed=0):
 
 
 @pytest.fixture
-def isolated_cache(tmp_path, monkeypatch):
-    """Kernels compiled into tmp_path, with the in-process table of loaded kernels emptied."""
-    monkeypatch.setenv("PUSHBROOM_CACHE_DIR", str(tmp_path))
-    monkeypatch.delenv("PUSHBROOM_NO_CODEGEN", raising=False)
-    monkeypatch.setattr(codegen, "_loaded", {})
-    assert cache_directory() == tmp_path
-    return tmp_path
+def isolated_cache(fresh_native):
+    """Kernels compiled into an empty cache, with nothing loaded in this process yet."""
+    assert cache_directory() == fresh_native
+    return fresh_native
 
 
 @needs_compiler
@@ -76,34 +73,34 @@ def test_vm_backend_matches_direct_calls():
 def test_the_compiled_kernel_is_cached_on_disk_and_reused(isolated_cache, monkeypatch):
     function = nontrivial_function()
     first = BatchFunction(function, backend="c")
-    kernels = sorted(isolated_cache.glob("kernel_*.so"))
+    kernels = sorted(isolated_cache.glob("residual_test_batch_function-*.so"))
     assert len(kernels) == 1
     before = kernels[0].stat()
     expected = first(*random_inputs(5))
 
     # A new process would start with nothing loaded: forget the kernel, forbid compiling.
-    monkeypatch.setattr(codegen, "_loaded", {})
+    registry.reset()
 
-    def no_compiler(*args, **kwargs):
-        raise AssertionError(f"the kernel was compiled again: {args}")
+    def no_compiler(command):
+        raise AssertionError(f"the kernel was compiled again: {command}")
 
-    monkeypatch.setattr(codegen.subprocess, "run", no_compiler)
+    monkeypatch.setattr(build, "run_compiler", no_compiler)
     second = BatchFunction(function, backend="c")
     assert second.backend == "c"
-    assert sorted(isolated_cache.glob("kernel_*.so")) == kernels
+    assert sorted(isolated_cache.glob("residual_*.so")) == kernels
     after = kernels[0].stat()
     assert (after.st_ino, after.st_mtime_ns, after.st_size) == (before.st_ino, before.st_mtime_ns, before.st_size)
     for a, b in zip(second(*random_inputs(5)), expected):
         np.testing.assert_array_equal(a, b)
-    # Nothing but the kernel is left behind (scratch directories are removed).
-    assert sorted(p.name for p in isolated_cache.iterdir()) == [kernels[0].name]
+    # Nothing but the kernel and its manifest is left behind (scratch directories are removed).
+    assert sorted(p.name for p in isolated_cache.iterdir()) == [kernels[0].with_suffix(".json").name, kernels[0].name]
 
 
 @needs_compiler
 def test_different_functions_get_different_kernels(isolated_cache):
     a = BatchFunction(nontrivial_function(variant=0.0), backend="c")
     b = BatchFunction(nontrivial_function(variant=1.0), backend="c")
-    assert len(list(isolated_cache.glob("kernel_*.so"))) == 2
+    assert len(list(isolated_cache.glob("residual_*.so"))) == 2
     inputs = random_inputs(4)
     np.testing.assert_allclose(b(*inputs)[0][:, 0] - a(*inputs)[0][:, 0], 1.0, rtol=0, atol=1e-12)
 
@@ -114,10 +111,10 @@ def test_no_codegen_falls_back_to_the_vm(isolated_cache, monkeypatch, capsys):
     function = nontrivial_function(name="test_no_codegen")
     batch = BatchFunction(function, backend="auto")
     assert batch.backend == "vm"
-    assert "virtual machine" in capsys.readouterr().err
+    assert "compiled kernels are not used (PUSHBROOM_NO_CODEGEN is set)" in capsys.readouterr().err
     with pytest.raises(RuntimeError, match="test_no_codegen"):
         BatchFunction(function, backend="c")
-    assert list(isolated_cache.glob("kernel_*")) == []  # nothing was compiled
+    assert not isolated_cache.exists()  # nothing was compiled
     inputs = random_inputs(6)
     reference = BatchFunction(function, backend="vm")(*inputs)
     for a, b in zip(batch(*inputs), reference):

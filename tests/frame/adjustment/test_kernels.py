@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import subprocess
-
 import numpy as np
 import pytest
 
@@ -107,18 +105,6 @@ def test_out_of_range_indices_are_refused_before_writing():
     with pytest.raises(IndexError):
         kernels.scatter_rows(np.array([5]), np.ones((1, 2)), np.zeros((3, 2)))
     assert not out.any()
-
-
-def test_compile_library_applies_and_keys_the_flags(tmp_path, monkeypatch):
-    """One source, two flag sets: two cached libraries, each built with its own flags."""
-    monkeypatch.setenv("PUSHBROOM_CACHE_DIR", str(tmp_path))
-    source = "int value(void) { return VALUE; }\n"
-    two = kernels.compile_library(source, "flag_test", ("-DVALUE=2",))
-    three = kernels.compile_library(source, "flag_test", ("-DVALUE=3",))
-    assert two.value() == 2 and three.value() == 3
-    assert len(list(tmp_path.glob("flag_test_*.so"))) == 2
-    with pytest.raises(subprocess.CalledProcessError):
-        kernels.compile_library(source, "flag_test")  # VALUE undefined: the compiler's error is raised
 
 
 @pytest.mark.parametrize("rows, columns", [(True, True), (True, False), (False, True)])
