@@ -19,8 +19,7 @@ point (X, Y, Z) in metres.
 
 from __future__ import annotations
 
-import casadi as ca
-
+from . import collinearity
 from .adjustment.manifolds import Euclidean, PoseOPK, rotation_sx
 from .adjustment.problem import ResidualKind, residual_kind
 from .self_calibration.base import GEOMETRY_SIZE, selected_correction_sx
@@ -29,11 +28,12 @@ __all__ = ["frame_collinearity_kind", "frame_collinearity_ap_kind", "collinearit
 
 
 def collinearity_sx(pose, interior, point):
-    """Predicted focal-plane (x, y) in mm as SX, from SX pose (12), interior (3), point (3)."""
-    rotation = rotation_sx(pose)
-    uvw = rotation @ (point - pose[0:3])
-    f, x0, y0 = interior[0], interior[1], interior[2]
-    return ca.vertcat(x0 - f * uvw[0] / uvw[2], y0 - f * uvw[1] / uvw[2])
+    """Predicted focal-plane (x, y) in mm as SX, from SX pose (12), interior (f, x0, y0), point (3).
+
+    :func:`frame.collinearity.collinearity_sx` on the blocks of the adjustment.
+    """
+    xy, _ = collinearity.collinearity_sx(point, pose[0:3], rotation_sx(pose), interior[0], interior[1:3])
+    return xy
 
 
 def frame_collinearity_kind() -> ResidualKind:

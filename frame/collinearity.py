@@ -18,6 +18,13 @@ give the focal-plane coordinates
 (X - X_c) with lambda > 0 for a point in front of the camera, so the camera looks along its -z
 axis and a point is in front of it exactly when **W < 0**.
 
+The equations are written once, as CasADi SX (:func:`collinearity_sx`, :func:`image_ray_sx`);
+the numeric functions below evaluate them, and their Jacobians, through the adjustment core's
+generated code (:func:`frame.adjustment.codegen.generated_function`: compiled C, or the CasADi
+virtual machine without a compiler), and the residual kinds of the bundle adjustment
+(:mod:`frame.bundle_residuals`) and the space intersection (:mod:`frame.intersection`) use the
+same definitions.
+
 All functions broadcast over leading dimensions: points ``(..., 3)``, positions ``(..., 3)`` or
 ``(3,)``, rotations ``(..., 3, 3)`` or ``(3, 3)``, focal lengths scalar or ``(...)``, principal
 points ``(2,)`` or ``(..., 2)``.
@@ -27,17 +34,96 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import casadi as ca
 import numpy as np
 
+from .adjustment.codegen import generated_function
 from .errors import InputError
+from .rotation import rotation_from_elements_sx, rotation_from_rotvec_sx
 
 __all__ = [
     "FocalPlaneProjection",
+    "collinearity_sx",
+    "image_ray_sx",
     "project_to_focal_plane",
     "image_ray",
     "collinearity_jacobian_point",
     "collinearity_jacobian_exterior",
 ]
+
+
+# ---------------------------------------------------------------------------- the equations
+def collinearity_sx(point, position, rotation, focal_length, principal_point):
+    """The collinearity equations as CasADi SX: focal-plane (x, y) in mm and (U, V, W) in m.
+
+    (U, V, W) = M (X - X_c),   x = x0 - f U / W,   y = y0 - f V / W.
+
+    Parameters
+    ----------
+    point, position : SX (3,)
+        X and X_c in metres.
+    rotation : SX (3, 3)
+        The object-to-image rotation M.
+    focal_length : SX scalar
+        f in mm.
+    principal_point : SX (2,)
+        (x0, y0) in mm.
+
+    Returns
+    -------
+    xy : SX (2,)
+    uvw : SX (3,)
+    """
+    uvw = rotation @ (point - position)
+    x0, y0 = principal_point[0], principal_point[1]
+    return ca.vertcat(x0 - focal_length * uvw[0] / uvw[2], y0 - focal_length * uvw[1] / uvw[2]), uvw
+
+
+def image_ray_sx(reduced_xy, rotation, focal_length):
+    """The image ray as CasADi SX: d = M^T (x - x0, y - y0, -f) / |(x - x0, y - y0, -f)| (unit, object axes).
+
+    ``reduced_xy`` is (x - x0 + dx, y - y0 + dy) in mm, ``rotation`` the SX (3, 3) matrix M.
+    """
+    d = rotation.T @ ca.vertcat(reduced_xy[0], reduced_xy[1], -focal_length)
+    return d / ca.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+
+
+def _symbols():
+    return (ca.SX.sym("xyz", 3), ca.SX.sym("position", 3), ca.SX.sym("rotation", 9), ca.SX.sym("f"),
+            ca.SX.sym("principal_point", 2))
+
+
+def _projection_function():
+    xyz, position, rotation, f, pp = _symbols()
+    xy, uvw = collinearity_sx(xyz, position, rotation_from_elements_sx(rotation), f, pp)
+    return ca.Function("collinearity_projection", [xyz, position, rotation, f, pp], [xy, uvw])
+
+
+def _point_jacobian_function():
+    xyz, position, rotation, f, pp = _symbols()
+    xy, _ = collinearity_sx(xyz, position, rotation_from_elements_sx(rotation), f, pp)
+    return ca.Function("collinearity_point_jacobian", [xyz, position, rotation, f],
+                       [ca.densify(ca.jacobian(xy, xyz))])
+
+
+def _exterior_jacobian_function():
+    """d(x, y)/d(position increment, rotation increment d) at 0, with M_new = exp([d]x) M."""
+    xyz, position, rotation, f, pp = _symbols()
+    increment = ca.SX.sym("increment", 6)
+    updated = rotation_from_rotvec_sx(increment[3:6]) @ rotation_from_elements_sx(rotation)
+    xy, _ = collinearity_sx(xyz, position + increment[0:3], updated, f, pp)
+    jacobian = ca.substitute(ca.densify(ca.jacobian(xy, increment)), increment, ca.SX.zeros(6))
+    return ca.Function("collinearity_exterior_jacobian", [xyz, position, rotation, f], [jacobian])
+
+
+def _ray_function():
+    reduced, rotation, f = ca.SX.sym("reduced_xy", 2), ca.SX.sym("rotation", 9), ca.SX.sym("f")
+    return ca.Function("image_ray", [reduced, rotation, f],
+                       [image_ray_sx(reduced, rotation_from_elements_sx(rotation), f)])
+
+
+def _elements(rotation: np.ndarray) -> np.ndarray:
+    return rotation.reshape(rotation.shape[:-2] + (9,))
 
 
 # ---------------------------------------------------------------------------- validation helpers
@@ -68,14 +154,6 @@ def _principal_point(func: str, value) -> np.ndarray:
     if value is None:
         return np.zeros(2)
     return _vectors(func, "principal_point_mm", value, 2)
-
-
-def _uvw(xyz, position, rotation) -> np.ndarray:
-    """(U, V, W) = M (X - X_c), broadcast, shape (..., 3)."""
-    d = xyz - position
-    # explicit sum over j: much faster than a stacked (3, 3) @ (3, 1) matmul for many points
-    return (rotation[..., :, 0] * d[..., None, 0] + rotation[..., :, 1] * d[..., None, 1]
-            + rotation[..., :, 2] * d[..., None, 2])
 
 
 # ---------------------------------------------------------------------------- projection
@@ -141,11 +219,11 @@ def project_to_focal_plane(xyz, position, rotation, focal_length_mm, principal_p
     rotation = _matrices(name, "rotation", rotation)
     f = _focal(name, focal_length_mm)
     pp = _principal_point(name, principal_point_mm)
-    uvw = _uvw(xyz, position, rotation)
+    xy, uvw = generated_function("collinearity_projection", _projection_function).broadcast(
+        xyz, position, _elements(rotation), f, pp)
+    xy, uvw = xy[..., 0], uvw[..., 0]
     w = uvw[..., 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        scale = np.where(w == 0.0, np.nan, -f / np.where(w == 0.0, 1.0, w))
-    xy = pp + scale[..., None] * uvw[..., :2]
+    xy[w == 0.0] = np.nan
     if correction_mm is not None:
         xy = xy - _vectors(name, "correction_mm", correction_mm, 2)
     return FocalPlaneProjection(xy, w < 0.0, uvw)
@@ -182,28 +260,11 @@ def image_ray(xy_mm, rotation, focal_length_mm, principal_point_mm=(0.0, 0.0), c
     red = xy - pp
     if correction_mm is not None:
         red = red + _vectors(name, "correction_mm", correction_mm, 2)
-    f_b = np.broadcast_to(f, red.shape[:-1])
-    vec = np.concatenate([red, -f_b[..., None]], axis=-1)
-    # M^T vec, written out: d_j = sum_i m_ij vec_i
-    d = rotation[..., 0, :] * vec[..., 0:1] + rotation[..., 1, :] * vec[..., 1:2] + rotation[..., 2, :] * vec[..., 2:3]
-    return d / np.linalg.norm(d, axis=-1, keepdims=True)
+    (d,) = generated_function("image_ray", _ray_function).broadcast(red, _elements(rotation), f)
+    return d[..., 0]
 
 
 # ---------------------------------------------------------------------------- Jacobians
-def _point_jacobian_from_uvw(uvw, rotation, f):
-    """The chapter's A = -f/W [[m1j - U/W m3j], [m2j - V/W m3j]], shape (..., 2, 3), from (U, V, W).
-
-    Written out row by row (no stacked matmul) because this is the hot path of intersection.
-    """
-    u, v, w = uvw[..., 0], uvw[..., 1], uvw[..., 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = -f / w
-        ru, rv = u / w, v / w
-    row0 = s[..., None] * (rotation[..., 0, :] - ru[..., None] * rotation[..., 2, :])
-    row1 = s[..., None] * (rotation[..., 1, :] - rv[..., None] * rotation[..., 2, :])
-    return np.stack([row0, row1], axis=-2)
-
-
 def collinearity_jacobian_point(xyz, position, rotation, focal_length_mm):
     """Jacobian of (x, y) with respect to the object point (X, Y, Z): the chapter's A matrix.
 
@@ -211,8 +272,9 @@ def collinearity_jacobian_point(xyz, position, rotation, focal_length_mm):
               [m21 - V/W m31, m22 - V/W m32, m23 - V/W m33]]
       = -f/W [[1, 0, -U/W], [0, 1, -V/W]] M
 
-    in mm per metre.  The Jacobian with respect to the perspective centre is -A.  It does not
-    depend on the principal point or on corrections that are constant in X.
+    in mm per metre, generated from :func:`collinearity_sx`.  The Jacobian with respect to the
+    perspective centre is -A.  It does not depend on the principal point or on corrections that
+    are constant in X.
 
     Parameters
     ----------
@@ -230,7 +292,9 @@ def collinearity_jacobian_point(xyz, position, rotation, focal_length_mm):
     position = _vectors(name, "position", position, 3)
     rotation = _matrices(name, "rotation", rotation)
     f = _focal(name, focal_length_mm)
-    return _point_jacobian_from_uvw(_uvw(xyz, position, rotation), rotation, f)
+    (jacobian,) = generated_function("collinearity_point_jacobian", _point_jacobian_function).broadcast(
+        xyz, position, _elements(rotation), f)
+    return jacobian
 
 
 def collinearity_jacobian_exterior(xyz, position, rotation, focal_length_mm):
@@ -242,6 +306,8 @@ def collinearity_jacobian_exterior(xyz, position, rotation, focal_length_mm):
 
         d(x, y)/d(X_c, Y_c, Z_c) = -B M        (mm per metre)
         d(x, y)/d(d1, d2, d3)    = -B [u]x     (mm per radian)
+
+    generated from :func:`collinearity_sx` and :func:`frame.rotation.rotation_from_rotvec_sx`.
 
     Parameters
     ----------
@@ -260,15 +326,6 @@ def collinearity_jacobian_exterior(xyz, position, rotation, focal_length_mm):
     position = _vectors(name, "position", position, 3)
     rotation = _matrices(name, "rotation", rotation)
     f = _focal(name, focal_length_mm)
-    uvw = _uvw(xyz, position, rotation)
-    j_pos = -_point_jacobian_from_uvw(uvw, rotation, f)
-    u, v, w = uvw[..., 0], uvw[..., 1], uvw[..., 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = -f / w
-        # -B [u]x with B = s [[1, 0, -U/W], [0, 1, -V/W]] and [u]x = [[0, -W, V], [W, 0, -U], [-V, U, 0]]
-        j_rot = -np.stack([
-            np.stack([s * u * v / w, -s * (w + u * u / w), s * v], axis=-1),
-            np.stack([s * (w + v * v / w), -s * u * v / w, -s * u], axis=-1),
-        ], axis=-2)
-    lead = np.broadcast_shapes(j_pos.shape[:-2], j_rot.shape[:-2])
-    return np.concatenate([np.broadcast_to(j_pos, lead + (2, 3)), np.broadcast_to(j_rot, lead + (2, 3))], axis=-1)
+    (jacobian,) = generated_function("collinearity_exterior_jacobian", _exterior_jacobian_function).broadcast(
+        xyz, position, _elements(rotation), f)
+    return jacobian

@@ -39,6 +39,7 @@ from .collinearity import (
     _vectors,
 )
 from .errors import ConvergenceError, DegenerateGeometryError, InputError
+from .intersection_kernel import UPPER
 from .intersection_kernel import linear_sums, linearize
 
 __all__ = [
@@ -148,26 +149,15 @@ class BulkIntersectionResult:
 
 
 # ---------------------------------------------------------------------------- helpers
-def _sum_components(index: np.ndarray, n: int, *columns: np.ndarray) -> np.ndarray:
-    """Per-bin sums of 1-D per-observation ``columns``: shape (len(columns), n).
-
-    One ``np.bincount`` per component (at most 9), never a loop over points or observations."""
-    out = np.empty((len(columns), n))
-    for k, col in enumerate(columns):
-        out[k] = np.bincount(index, weights=col, minlength=n)
-    return out
-
-
 def _symmetric_3x3(s: np.ndarray) -> np.ndarray:
     """Full stack (n, 3, 3) from the 6 upper components (6, n) in the order 00, 11, 22, 01, 02, 12."""
     out = np.empty((s.shape[1], 3, 3))
-    for k, (i, j) in enumerate(_UPPER):
+    for k, (i, j) in enumerate(UPPER):
         out[:, i, j] = s[k]
         out[:, j, i] = s[k]
     return out
 
 
-_UPPER = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
 
 
 def _smallest_eigenvalue_3x3(s: np.ndarray) -> np.ndarray:
@@ -217,7 +207,7 @@ def _solve_symmetric_3x3(s: np.ndarray, r: np.ndarray):
 
 def _inverse_symmetric_3x3(a: np.ndarray) -> np.ndarray:
     """Inverses of a stack (n, 3, 3) of symmetric matrices by the adjugate; nan where singular."""
-    s = np.stack([a[:, i, j] for i, j in _UPPER])
+    s = np.stack([a[:, i, j] for i, j in UPPER])
     eye = np.eye(3)
     cols = [_solve_symmetric_3x3(s, np.broadcast_to(e[:, None], (3, a.shape[0])))[0] for e in eye]
     out = np.moveaxis(np.array(cols), 0, -1).transpose(1, 0, 2)  # (n, 3 rows, 3 cols)
@@ -267,35 +257,13 @@ def _take(rows, keep):
     return keep if isinstance(rows, slice) else rows[keep]
 
 
-def _linearize_numpy(pi, n_points, uu, vv, ww, m_o, f_o, w_o, xy_o, pp_o, with_length):
-    """Numpy form of :func:`frame.intersection_kernel.linearize` from (U, V, W) (all W < 0).
-
-    Returns the upper entries (6, n_points) of A^T P A, A^T P b (3, n_points), the summed ray
-    lengths (n_points,) (None unless ``with_length``) and v = computed - observed (2, n).
-    """
-    length = np.bincount(pi, weights=np.sqrt(uu * uu + vv * vv + ww * ww), minlength=n_points) if with_length else None
-    s = -f_o / ww
-    ru, rv = uu / ww, vv / ww
-    # residual b = observed - computed, computed = x0 - f U / W
-    bx = xy_o[0] - (pp_o[0] + s * uu)
-    by = xy_o[1] - (pp_o[1] + s * vv)
-    # the chapter's A = -f/W [[m1j - U/W m3j], [m2j - V/W m3j]]
-    a0 = [s * (m_o[j] - ru * m_o[6 + j]) for j in range(3)]
-    a1 = [s * (m_o[3 + j] - rv * m_o[6 + j]) for j in range(3)]
-    aw0 = [w_o[0] * a for a in a0]
-    aw1 = [w_o[1] * a for a in a1]
-    normal = _sum_components(pi, n_points, *(aw0[i] * a0[j] + aw1[i] * a1[j] for i, j in _UPPER))
-    rhs = _sum_components(pi, n_points, *(aw0[j] * bx + aw1[j] * by for j in range(3)))
-    return normal, rhs, length, np.stack([-bx, -by])
-
-
 def _core(point_index, n_points, xy, pos, rot, f, pp, w, iterations, tolerance, min_angle_rad):
     """Linear start + Gauss-Newton for all points.  Inputs are per observation, validated.
 
     Works on 1-D component arrays (one per coordinate or matrix element, contiguous).  The
     linear start and each Gauss-Newton linearisation are one compiled pass over the observations
-    (:mod:`frame.intersection_kernel`); without a compiler, the same formulas in numpy: a few
-    dozen elementwise passes and nine ``np.bincount`` sums.  The 3 x 3 systems are solved in
+    (:mod:`frame.intersection_kernel`; without a compiler, the same sums from the generated
+    symbolic equations).  The 3 x 3 systems are solved in
     closed form.  The observation arrays are compressed only when points drop out (behind a
     camera, singular).  Returns ``v`` (n_obs, 2) and the rays ``d`` (n_obs, 3) as views.
     """
@@ -315,20 +283,7 @@ def _core(point_index, n_points, xy, pos, rot, f, pp, w, iterations, tolerance, 
     xyo = np.ascontiguousarray(xy.T)
     ppo = np.ascontiguousarray(pp.T)
 
-    sums = linear_sums(point_index, n_points, m, c, xr, fo)
-    if sums is not None:
-        n_lin, t_lin, d = sums
-    else:  # numpy path (no compiler): the same formulas, one pass per operation
-        # rays d = M^T (x - x0, y - y0, -f) / |.|
-        d = np.empty((3, n_obs))
-        for j in range(3):
-            d[j] = m[j] * xr[0] + m[3 + j] * xr[1] - m[6 + j] * fo
-        d /= np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
-        dc = d[0] * c[0] + d[1] * c[1] + d[2] * c[2]
-        # sum_k (I - d d^T), upper components, and sum_k (I - d d^T) C_k
-        n_lin = _sum_components(point_index, n_points, *((1.0 - d[i] * d[i]) if i == j else -(d[i] * d[j])
-                                                         for i, j in _UPPER))
-        t_lin = _sum_components(point_index, n_points, *(c[j] - d[j] * dc for j in range(3)))
+    n_lin, t_lin, d = linear_sums(point_index, n_points, m, c, xr, fo)
 
     cand = status == STATUS_OK
     threshold = 2.0 * np.sin(0.5 * min_angle_rad) ** 2  # = 1 - cos(min_angle), accurately
@@ -354,13 +309,7 @@ def _core(point_index, n_points, xy, pos, rot, f, pp, w, iterations, tolerance, 
         pi, m_o, c_o, f_o, w_o, xy_o, pp_o = (point_index[rows], m[:, rows], c[:, rows], fo[rows], wo[:, rows],
                                               xyo[:, rows], ppo[:, rows])
     while True:
-        lin = linearize(pi, xyz, m_o, c_o, f_o, w_o, xy_o, pp_o)
-        if lin is None:  # numpy path (no compiler): the same formulas, one pass per operation
-            dx = [xyz[j][pi] - c_o[j] for j in range(3)]
-            uu, vv, ww = (m_o[3 * i] * dx[0] + m_o[3 * i + 1] * dx[1] + m_o[3 * i + 2] * dx[2] for i in range(3))
-            behind_obs = ~(ww < 0.0)
-        else:
-            behind_obs = lin[0]
+        behind_obs, normal_now, rhs, length, v_now = linearize(pi, xyz, m_o, c_o, f_o, w_o, xy_o, pp_o)
         if behind_obs.any():  # rays meeting behind a camera (W >= 0): drop the point
             behind = np.zeros(n_points, dtype=bool)
             behind[pi[behind_obs]] = True
@@ -370,15 +319,8 @@ def _core(point_index, n_points, xy, pos, rot, f, pp, w, iterations, tolerance, 
             keep = np.flatnonzero(~behind[pi])
             rows, pi, m_o, c_o, f_o, w_o, xy_o, pp_o = (_take(rows, keep), pi[keep], m_o[:, keep], c_o[:, keep], f_o[keep],
                                                         w_o[:, keep], xy_o[:, keep], pp_o[:, keep])
-            if lin is None:
-                uu, vv, ww = uu[keep], vv[keep], ww[keep]
-            else:  # the kernel's sums included the dropped points: again without them
-                lin = linearize(pi, xyz, m_o, c_o, f_o, w_o, xy_o, pp_o)
-        if lin is None:
-            normal_now, rhs, length, v_now = _linearize_numpy(pi, n_points, uu, vv, ww, m_o, f_o, w_o, xy_o, pp_o,
-                                                              tol is None)
-        else:
-            _, normal_now, rhs, length, v_now = lin
+            # the sums included the other rays of the dropped points: again without them
+            _, normal_now, rhs, length, v_now = linearize(pi, xyz, m_o, c_o, f_o, w_o, xy_o, pp_o)
         if tol is None:
             # mean ray length of each point, for the relative convergence tolerance
             tol = tolerance * (1.0 + length / np.maximum(n_rays, 1))

@@ -22,6 +22,7 @@ Angles are radians.
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 
 from .errors import InputError
@@ -29,7 +30,9 @@ from .errors import InputError
 __all__ = [
     "rotation_matrix",
     "opk_from_rotation",
+    "rotation_from_elements_sx",
     "rotation_from_rotvec",
+    "rotation_from_rotvec_sx",
     "rotvec_from_rotation",
     "skew",
 ]
@@ -129,12 +132,49 @@ def skew(v):
     return out
 
 
+def rotation_from_elements_sx(elements):
+    """CasADi SX (3, 3) rotation from its 9 elements stored row-major (m11, m12, ..., m33)."""
+    return ca.reshape(elements, 3, 3).T
+
+
+def rotation_from_rotvec_sx(rotvec):
+    """Rodrigues' formula as CasADi SX: the rotation exp([r]x) (3 x 3) of an SX 3-vector r (radians).
+
+    R = I + a [r]x + b [r]x^2 with t = |r|, a = sin(t)/t, b = (1 - cos(t))/t^2, and their series
+    a = 1 - t^2/6 + t^4/120, b = 1/2 - t^2/24 + t^4/720 below t^2 = 1e-8 (where the quotients lose
+    their accuracy; the series is exact there to far below the rounding of the result).  Written
+    element-wise with [r]x^2 = r r^T - t^2 I.  At r = 0 the series branch is taken, so the
+    derivative there is d/dr exp([r]x) = [dr]x: the minimal rotation increment of the solver.
+    This is the one definition of the exponential; :func:`rotation_from_rotvec` evaluates it.
+    """
+    x, y, z = rotvec[0], rotvec[1], rotvec[2]
+    t2 = x * x + y * y + z * z
+    small = t2 < 1e-8
+    t = ca.sqrt(ca.if_else(small, 1.0, t2))  # a finite value in the branch not taken
+    a = ca.if_else(small, 1.0 - t2 / 6.0 + t2 * t2 / 120.0, ca.sin(t) / t)
+    b = ca.if_else(small, 0.5 - t2 / 24.0 + t2 * t2 / 720.0, (1.0 - ca.cos(t)) / (t * t))
+    diagonal = 1.0 - b * t2
+    bxy, bxz, byz = b * x * y, b * x * z, b * y * z
+    ax, ay, az = a * x, a * y, a * z
+    return ca.vertcat(
+        ca.horzcat(diagonal + b * x * x, bxy - az, bxz + ay),
+        ca.horzcat(bxy + az, diagonal + b * y * y, byz - ax),
+        ca.horzcat(bxz - ay, byz + ax, diagonal + b * z * z),
+    )
+
+
+def _rotation_from_rotvec_function():
+    r = ca.SX.sym("rotvec", 3)
+    return ca.Function("rotation_from_rotvec", [r], [ca.densify(rotation_from_rotvec_sx(r))])
+
+
 def rotation_from_rotvec(rotvec):
     """Rodrigues' formula: the rotation exp([r]x) of a rotation vector r (radians).
 
-    R = I + sin(t)/t [r]x + (1 - cos(t))/t^2 [r]x^2 with t = |r|, series-expanded near t = 0.
-    This is the minimal (3-parameter) local increment used to update attitudes: the solver
-    applies M_new = exp([d]x) M, which is regular at every attitude.
+    R = I + sin(t)/t [r]x + (1 - cos(t))/t^2 [r]x^2 with t = |r|, series-expanded near t = 0
+    (:func:`rotation_from_rotvec_sx`, evaluated by the core's generated code).  This is the
+    minimal (3-parameter) local increment used to update attitudes: the solver applies
+    M_new = exp([d]x) M, which is regular at every attitude.
 
     Parameters
     ----------
@@ -144,29 +184,13 @@ def rotation_from_rotvec(rotvec):
     -------
     ndarray, shape ``(..., 3, 3)``
     """
+    from .adjustment.codegen import generated_function
+
     r = np.asarray(rotvec, dtype=float)
-    t2 = np.sum(r * r, axis=-1)
-    t = np.sqrt(t2)
-    small = t2 < 1e-8
-    safe_t = np.where(small, 1.0, t)
-    a = np.where(small, 1.0 - t2 / 6.0 + t2 * t2 / 120.0, np.sin(safe_t) / safe_t)
-    b = np.where(small, 0.5 - t2 / 24.0 + t2 * t2 / 720.0, (1.0 - np.cos(safe_t)) / (safe_t * safe_t))
-    # Element-wise form of I + a [r]x + b [r]x^2 with [r]x^2 = r r^T - t^2 I (no stacked matmul).
-    x, y, z = r[..., 0], r[..., 1], r[..., 2]
-    out = np.empty(r.shape[:-1] + (3, 3))
-    diagonal = 1.0 - b * t2
-    out[..., 0, 0] = diagonal + b * x * x
-    out[..., 1, 1] = diagonal + b * y * y
-    out[..., 2, 2] = diagonal + b * z * z
-    bxy, bxz, byz = b * x * y, b * x * z, b * y * z
-    ax, ay, az = a * x, a * y, a * z
-    out[..., 0, 1] = bxy - az
-    out[..., 1, 0] = bxy + az
-    out[..., 0, 2] = bxz + ay
-    out[..., 2, 0] = bxz - ay
-    out[..., 1, 2] = byz - ax
-    out[..., 2, 1] = byz + ax
-    return out
+    if r.ndim == 0 or r.shape[-1] != 3:
+        raise InputError(f"rotation_from_rotvec: argument 'rotvec' must have shape (..., 3), found {r.shape}")
+    (rotation,) = generated_function("rotation_from_rotvec", _rotation_from_rotvec_function).broadcast(r)
+    return rotation
 
 
 def rotvec_from_rotation(m):

@@ -19,14 +19,16 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import math
 import re
+import threading
 
 import casadi as ca
 import numpy as np
 
 from .. import native
 
-__all__ = ["BatchFunction"]
+__all__ = ["BatchFunction", "generated_function"]
 
 #: Options of CasADi's code generator (part of every kernel's identity).
 _GENERATOR_OPTIONS = {"with_header": False, "casadi_int": "long long"}
@@ -86,6 +88,8 @@ class BatchFunction:
         for j in range(self.n_out):
             if function.nnz_out(j) != self.out_shapes[j][0] * self.out_shapes[j][1]:
                 raise ValueError(f"output {j} of {function.name()} must be dense (use casadi.densify)")
+        self._in_sizes_c = (ctypes.c_longlong * self.n_in)(*self.in_sizes)
+        self._out_sizes_c = (ctypes.c_longlong * self.n_out)(*[r * c for r, c in self.out_shapes])
         self._c_function = None
         self.backend = "vm"
         if backend in ("auto", "c"):
@@ -136,11 +140,51 @@ class BatchFunction:
                     )
                 rows[i] = index
             arrays.append(array)
+        return self._evaluate(n, arrays, rows, out)
+
+    def _evaluate(self, n, arrays, rows, out=None):
+        """Evaluate checked inputs: C-contiguous float64 (m_i, n_in_i) arrays and int64 row indices."""
         if n == 0:
             return [np.zeros((0, r, c)) for r, c in self.out_shapes]
         if self._c_function is not None:
             return self._call_c(n, arrays, rows, out)
         return self._call_vm(n, [a if r is None else a[r] for a, r in zip(arrays, rows)])
+
+    def broadcast(self, *inputs) -> list:
+        """Evaluate for inputs that broadcast against each other, like a numpy ufunc.
+
+        Input ``i`` has shape ``S_i + (n_in_i,)`` (a scalar for a 1-wide input); the leading
+        shapes broadcast to ``S``, and output ``j`` has shape ``S + (rows_j, cols_j)``.  An input
+        given once for all (``S_i`` of size 1: a camera's rotation for many points) is read in
+        place by the batch loop's row gather, never copied ``n`` times.
+        """
+        if len(inputs) != self.n_in:
+            raise ValueError(f"{self.function.name()} takes {self.n_in} inputs, got {len(inputs)}")
+        arrays = []
+        for i, value in enumerate(inputs):
+            array = np.asarray(value, dtype=np.float64)
+            if array.ndim == 0 or array.shape[-1] != self.in_sizes[i]:
+                if self.in_sizes[i] != 1:
+                    raise ValueError(f"input {i} of {self.function.name()} must have shape (..., {self.in_sizes[i]}), "
+                                     f"found {array.shape}")
+                array = array[..., None]
+            arrays.append(array)
+        lead = np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
+        n = math.prod(lead)
+        flat, rows, once = [], [], None
+        for array, size in zip(arrays, self.in_sizes):
+            if array.shape[:-1] == lead:
+                flat.append(np.ascontiguousarray(array.reshape(n, size)))
+                rows.append(None)
+            elif array.size == size:  # one row for every observation
+                once = np.zeros(n, dtype=np.int64) if once is None else once
+                flat.append(np.ascontiguousarray(array.reshape(1, size)))
+                rows.append(once)
+            else:
+                flat.append(np.ascontiguousarray(np.broadcast_to(array, lead + (size,)).reshape(n, size)))
+                rows.append(None)
+        outputs = self._evaluate(n, flat, rows)  # valid by construction: no checks
+        return [o.reshape(lead + o.shape[1:]) for o in outputs]
 
     def _call_c(self, n, arrays, rows, out=None):
         out = list(out) if out is not None and len(out) == self.n_out else [None] * self.n_out
@@ -150,10 +194,8 @@ class BatchFunction:
         ]
         in_ptrs = (ctypes.c_void_p * self.n_in)(*[a.ctypes.data for a in arrays])
         out_ptrs = (ctypes.c_void_p * self.n_out)(*[o.ctypes.data for o in outputs])
-        in_sizes = (ctypes.c_longlong * self.n_in)(*self.in_sizes)
         row_ptrs = (ctypes.c_void_p * self.n_in)(*[None if r is None else r.ctypes.data for r in rows])
-        out_sizes = (ctypes.c_longlong * self.n_out)(*[r * c for r, c in self.out_shapes])
-        status = self._c_function(ctypes.c_longlong(n), in_ptrs, in_sizes, row_ptrs, out_ptrs, out_sizes)
+        status = self._c_function(n, in_ptrs, self._in_sizes_c, row_ptrs, out_ptrs, self._out_sizes_c)
         if status:
             raise RuntimeError(f"generated {self.function.name()} failed with status {status}")
         return outputs
@@ -178,3 +220,26 @@ def _usable_output(array, shape) -> bool:
         and array.flags.c_contiguous
         and array.flags.writeable
     )
+
+
+_generated: dict = {}
+_generated_lock = threading.Lock()
+
+
+def generated_function(key, build) -> BatchFunction:
+    """The :class:`BatchFunction` of the ``casadi.Function`` that ``build()`` returns, built once per process.
+
+    For the numeric evaluation (values and Jacobians) of an equation written once as CasADi SX:
+    ``key`` names the equation and everything ``build`` depends on.  While
+    ``PUSHBROOM_NO_CODEGEN`` is set the CasADi virtual machine evaluates it, also when this
+    process compiled it before.
+    """
+    key = (key, native.disabled_reason() is not None)
+    batch = _generated.get(key)
+    if batch is None:
+        with _generated_lock:
+            batch = _generated.get(key)
+            if batch is None:
+                batch = BatchFunction(build())
+                _generated[key] = batch
+    return batch

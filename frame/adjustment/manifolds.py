@@ -14,9 +14,10 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ..rotation import opk_from_rotation, rotation_from_rotvec, rotation_matrix
+from ..rotation import (opk_from_rotation, rotation_from_elements_sx, rotation_from_rotvec, rotation_from_rotvec_sx,
+                        rotation_matrix)
 
-__all__ = ["Manifold", "Euclidean", "PoseOPK", "rodrigues_sx"]
+__all__ = ["Manifold", "Euclidean", "PoseOPK"]
 
 
 class Manifold:
@@ -50,20 +51,6 @@ class Euclidean(Manifold):
         return x + d
 
 
-def rodrigues_sx(rotvec):
-    """Symbolic exp([r]x) (Rodrigues' formula, see :func:`frame.rotation.rotation_from_rotvec`).
-
-    Only ever differentiated at r = 0 here, where the first-order form I + [r]x has the same
-    value and derivative as the exact exponential; the exact map is used for updates.
-    """
-    rx, ry, rz = rotvec[0], rotvec[1], rotvec[2]
-    return ca.vertcat(
-        ca.horzcat(1, -rz, ry),
-        ca.horzcat(rz, 1, -rx),
-        ca.horzcat(-ry, rx, 1),
-    )
-
-
 class PoseOPK(Manifold):
     """Exterior orientation: position X_c (m) and the object-to-image rotation M.
 
@@ -75,8 +62,7 @@ class PoseOPK(Manifold):
     tangent_dim = 6
 
     def plus_sx(self, x, d):
-        rotation = ca.reshape(x[3:12], 3, 3).T  # row-major storage -> SX matrix
-        updated = rodrigues_sx(d[3:6]) @ rotation
+        updated = rotation_from_rotvec_sx(d[3:6]) @ rotation_sx(x)
         return ca.vertcat(x[0:3] + d[0:3], ca.reshape(updated.T, 9, 1))
 
     def plus(self, x, d):
@@ -103,5 +89,5 @@ class PoseOPK(Manifold):
 
 
 def rotation_sx(ambient_pose):
-    """SX rotation matrix M (3x3) of an ambient pose vector (12)."""
-    return ca.reshape(ambient_pose[3:12], 3, 3).T
+    """SX rotation matrix M (3x3) of an ambient pose vector (12): its elements 3..11 are M row-major."""
+    return rotation_from_elements_sx(ambient_pose[3:12])

@@ -32,7 +32,7 @@ def scatter_add(index: np.ndarray, values: np.ndarray, n_bins: int) -> np.ndarra
     """
     values = np.asarray(values, dtype=float)
     trailing = values.shape[1:]
-    flat = values.reshape(len(values), -1)
+    flat = values.reshape(len(values), int(np.prod(trailing, dtype=np.int64)))  # also for no rows
     if kernels.available():  # one pass in compiled code
         out = np.zeros((n_bins, flat.shape[1]))
         kernels.scatter_rows(index, flat, out)

@@ -32,9 +32,6 @@ class AffineForm(LinearForm):
     coefficient_names = [f"A{i}" for i in range(1, 9)]
     min_points = 4
 
-    def basis(self, u):
-        return np.column_stack([u[:, 0], u[:, 1], u[:, 2], np.ones(len(u))])
-
     def basis_sx(self, u):
         return [u[0], u[1], u[2], 1.0]
 

@@ -38,34 +38,11 @@ class DLTForm(ModelForm):
     coefficient_names = [f"L{i}" for i in range(1, 12)]
     min_points = 6
 
-    @staticmethod
-    def _parts(c, u):
-        g = np.column_stack([u[:, 0], u[:, 1], u[:, 2], np.ones(len(u))])
-        num_x = g @ c[0:4]
-        num_y = g @ c[4:8]
-        den = g[:, :3] @ c[8:11] + 1.0
-        return g, num_x, num_y, den
-
     def sx(self, c, u):
         den = c[8] * u[0] + c[9] * u[1] + c[10] * u[2] + 1.0
         x = (c[0] * u[0] + c[1] * u[1] + c[2] * u[2] + c[3]) / den
         y = (c[4] * u[0] + c[5] * u[1] + c[6] * u[2] + c[7]) / den
         return ca.vertcat(x, y)
-
-    def evaluate(self, c, u):
-        _, num_x, num_y, den = self._parts(c, np.asarray(u, dtype=float))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return np.stack([num_x / den, num_y / den], axis=-1)
-
-    def coefficient_jacobian(self, c, u):
-        g, num_x, num_y, den = self._parts(c, np.asarray(u, dtype=float))
-        n = len(g)
-        jac = np.zeros((n, 2, 11))
-        jac[:, 0, 0:4] = g / den[:, None]
-        jac[:, 1, 4:8] = g / den[:, None]
-        jac[:, 0, 8:11] = -(num_x / den**2)[:, None] * g[:, :3]
-        jac[:, 1, 8:11] = -(num_y / den**2)[:, None] * g[:, :3]
-        return jac
 
     def initial(self, u, v):
         n = len(u)

@@ -25,8 +25,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 
+from frame.adjustment.codegen import generated_function
 from frame.adjustment.covariance import cofactors
 from frame.adjustment.manifolds import Euclidean
 from frame.adjustment.normal_equations import Linearization, NormalEquationStructure
@@ -69,16 +71,37 @@ class ModelForm:
         return len(self.coefficient_names)
 
     def sx(self, c, u):  # pragma: no cover - interface
-        """F(c, u) as a CasADi SX 2-vector for SX ``c`` (n_coefficients) and ``u`` (input_dim)."""
+        """F(c, u) as a CasADi SX 2-vector for SX ``c`` (n_coefficients) and ``u`` (input_dim).
+
+        The one definition of the form's equations: :meth:`evaluate` and the Jacobians are
+        generated from it, and the fit and the multi-image intersection use it as residual.
+        """
         raise NotImplementedError
 
-    def evaluate(self, c: np.ndarray, u: np.ndarray) -> np.ndarray:  # pragma: no cover - interface
+    def _function(self, derivatives: bool):
+        """The generated (c, u) -> F (and dF/dc, dF/du) of :meth:`sx`, built once per form and process."""
+        name = "empirical_" + "_".join(str(k) for k in self.key)
+
+        def build():
+            c, u = ca.SX.sym("c", self.n_coefficients), ca.SX.sym("u", self.input_dim)
+            value = ca.densify(ca.SX(self.sx(c, u)))
+            outputs = [value, ca.densify(ca.jacobian(value, c)), ca.densify(ca.jacobian(value, u))] if derivatives else [value]
+            return ca.Function(name + ("_jacobians" if derivatives else ""), [c, u], outputs)
+
+        return generated_function(("empirical_form", tuple(self.key), derivatives), build)
+
+    def evaluate(self, c: np.ndarray, u: np.ndarray) -> np.ndarray:
         """F(c, u) for many points: ``u`` (n, input_dim) -> (n, 2)."""
-        raise NotImplementedError
+        (value,) = self._function(False).broadcast(np.asarray(c, dtype=float), np.asarray(u, dtype=float))
+        return value[..., 0]
 
-    def coefficient_jacobian(self, c: np.ndarray, u: np.ndarray) -> np.ndarray:  # pragma: no cover
+    def coefficient_jacobian(self, c: np.ndarray, u: np.ndarray) -> np.ndarray:
         """dF/dc for many points: (n, 2, n_coefficients)."""
-        raise NotImplementedError
+        return self._function(True).broadcast(np.asarray(c, dtype=float), np.asarray(u, dtype=float))[1]
+
+    def input_jacobian(self, c: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """dF/du for many points: (n, 2, input_dim)."""
+        return self._function(True).broadcast(np.asarray(c, dtype=float), np.asarray(u, dtype=float))[2]
 
     def initial(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:  # pragma: no cover - interface
         """Starting coefficients from normalised inputs (n, input_dim) and outputs (n, 2)."""

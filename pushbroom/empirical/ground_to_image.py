@@ -4,7 +4,8 @@ Both are rational-linear in the ground coordinates g = (X, Y, Z, 1) (normalised)
 
     x_k = (a_k . g) / (l . g),      k = col, row      (l = (0, 0, 0, 1) for the affine model)
 
-``project`` evaluates this.  ``localize`` inverts it for a given height Z: multiplying out,
+``project`` evaluates it (the form's generated equations, :meth:`ModelForm.evaluate`) and
+flags a vanishing denominator.  ``localize`` inverts it for a given height Z: multiplying out,
 each image coordinate gives one equation linear in X and Y,
 
     (a_k1 - x_k l_1) X + (a_k2 - x_k l_2) Y = x_k (l_3 Z + l_4) - (a_k3 Z + a_k4),
@@ -158,13 +159,9 @@ class GroundToImageModel:
         g = _as_points("ground_xyz", ground_xyz, 3)
         valid = np.all(np.isfinite(g), axis=1)
         u = self.ground_normalisation.normalise(np.where(valid[:, None], g, 0.0))
-        numerators, denominator = self.form.numerator_denominator(self.coefficients)
-        homogeneous = np.column_stack([u, np.ones(len(u))])
-        den = homogeneous @ denominator
-        singular = np.abs(den) < 1e-12
-        with np.errstate(divide="ignore", invalid="ignore"):
-            v = (homogeneous @ numerators.T) / den[:, None]
-        col_row = self.image_normalisation.denormalise(v)
+        _, denominator = self.form.numerator_denominator(self.coefficients)
+        singular = np.abs(u @ denominator[:3] + denominator[3]) < 1e-12
+        col_row = self.image_normalisation.denormalise(self.form.evaluate(self.coefficients, u))
         status = np.where(valid, np.where(singular, st.SINGULAR, st.OK), st.INVALID_INPUT)
         col_row[status != st.OK] = np.nan
         return Projection(col_row, status.astype(np.int8))

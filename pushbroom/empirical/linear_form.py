@@ -4,7 +4,7 @@ The affine model with elevation and the 2D polynomials are such forms: a basis b
 functions of the normalised input (monomials, or X, Y, Z, 1), the same for both outputs, and
 coefficients c = (c_1, c_2), m each.  Their least-squares solution is closed-form, which gives
 the exact start of the core's iteration (it converges in one step), and their design matrix is
-the basis itself.
+the basis itself (dF/dc, generated from :meth:`LinearForm.basis_sx` like every evaluation).
 """
 
 from __future__ import annotations
@@ -18,11 +18,7 @@ __all__ = ["LinearForm"]
 
 
 class LinearForm(ModelForm):
-    """Base of linear forms; subclasses define :meth:`basis` and :meth:`basis_sx`."""
-
-    def basis(self, u: np.ndarray) -> np.ndarray:  # pragma: no cover - interface
-        """b(u) for many points: (n, input_dim) -> (n, m)."""
-        raise NotImplementedError
+    """Base of linear forms; subclasses define :meth:`basis_sx`."""
 
     def basis_sx(self, u):  # pragma: no cover - interface
         """b(u) as a list of m SX scalars."""
@@ -39,18 +35,9 @@ class LinearForm(ModelForm):
         second = sum(c[m + i] * b[i] for i in range(m))
         return ca.vertcat(first, second)
 
-    def evaluate(self, c, u):
-        b = self.basis(np.asarray(u, dtype=float))
-        m = self.n_basis
-        return np.stack([b @ c[:m], b @ c[m:]], axis=-1)
-
-    def coefficient_jacobian(self, c, u):
-        b = self.basis(np.asarray(u, dtype=float))
-        n, m = b.shape
-        jac = np.zeros((n, 2, 2 * m))
-        jac[:, 0, :m] = b
-        jac[:, 1, m:] = b
-        return jac
+    def basis(self, u: np.ndarray) -> np.ndarray:
+        """b(u) for many points, (n, input_dim) -> (n, m): the first row of dF/dc."""
+        return self.coefficient_jacobian(np.zeros(self.n_coefficients), u)[:, 0, : self.n_basis]
 
     def initial(self, u, v):
         b = self.basis(u)

@@ -54,27 +54,8 @@ class Poly2DForm(LinearForm):
         self.coefficient_names = [f"a{i + 1}" for i in self.terms_index] + [f"b{i + 1}" for i in self.terms_index]
         self.min_points = len(self.terms)
 
-    def basis(self, u):
-        return np.column_stack([u[:, 0] ** p * u[:, 1] ** q for p, q in self.terms])
-
     def basis_sx(self, u):
         return [u[0] ** p * u[1] ** q for p, q in self.terms]
-
-    def basis_derivatives(self, u):
-        """(d b / d x, d b / d y), each (n, m)."""
-        x, y = u[:, 0], u[:, 1]
-        dx = np.column_stack([p * x ** max(p - 1, 0) * y**q if p else np.zeros_like(x) for p, q in self.terms])
-        dy = np.column_stack([q * x**p * y ** max(q - 1, 0) if q else np.zeros_like(x) for p, q in self.terms])
-        return dx, dy
-
-    def input_jacobian(self, c, u):
-        """dF/du (n, 2, 2) of the polynomial at normalised image points u (n, 2)."""
-        dx, dy = self.basis_derivatives(u)
-        m = self.n_basis
-        jac = np.empty((len(u), 2, 2))
-        jac[:, 0, 0], jac[:, 0, 1] = dx @ c[:m], dy @ c[:m]
-        jac[:, 1, 0], jac[:, 1, 1] = dx @ c[m:], dy @ c[m:]
-        return jac
 
     def degeneracy(self, u):
         centred = u - u.mean(axis=0)

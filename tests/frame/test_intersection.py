@@ -344,7 +344,7 @@ def test_closed_form_3x3_against_numpy(rng):
     parallel rays (eigenvalues 0, 2, 2), multiples of I (a triple eigenvalue) and matrices with
     a double smallest eigenvalue."""
     from frame.intersection import (
-        _UPPER,
+        UPPER,
         _smallest_eigenvalue_3x3,
         _solve_symmetric_3x3,
     )
@@ -357,7 +357,7 @@ def test_closed_form_3x3_against_numpy(rng):
     q, _ = np.linalg.qr(rng.normal(size=(50, 3, 3)))
     double = q @ (np.array([1.0, 1.0, 5.0])[None, :, None] * np.swapaxes(q, 1, 2))
     a = np.concatenate([spd, parallel, 3.0 * np.eye(3)[None].repeat(5, 0), double])
-    upper = np.stack([a[:, i, j] for i, j in _UPPER])
+    upper = np.stack([a[:, i, j] for i, j in UPPER])
     eig = np.linalg.eigvalsh(a)
     error = np.abs(_smallest_eigenvalue_3x3(upper) - eig[:, 0]) / eig[:, 2]
     simple = np.r_[np.ones(len(spd) + len(parallel), bool), np.zeros(5 + len(double), bool)]
@@ -369,3 +369,33 @@ def test_closed_form_3x3_against_numpy(rng):
     x, det = _solve_symmetric_3x3(upper[:, regular], r[:, regular])
     np.testing.assert_allclose(x.T, np.linalg.solve(a[regular], r.T[regular][:, :, None])[:, :, 0], rtol=1e-9)
     np.testing.assert_allclose(det, np.linalg.det(a[regular]), rtol=1e-9)
+
+
+def test_the_compiled_linearisation_equals_the_symbolic_equations(rng):
+    """The hand-written C of the intersection (kept for speed) against the sums generated from the
+    symbolic collinearity and ray equations, on random observations with some behind the cameras."""
+    from frame import intersection_kernel as ik
+
+    if ik._kernel("linearize") is None:
+        pytest.skip("no C compiler (or PUSHBROOM_NO_CODEGEN set): only the generated form exists")
+    n, n_points = 4000, 300
+    pi = rng.integers(0, n_points, n)
+    rotations = rotation_matrix(*rng.normal(0, 0.1, (3, n)))
+    m = np.ascontiguousarray(rotations.reshape(n, 9).T)
+    c = np.ascontiguousarray(np.c_[rng.normal(0, 200, (n, 2)), rng.uniform(900, 1100, n)].T)
+    f = rng.uniform(80, 120, n)
+    xr = rng.normal(0, 20, (2, n))
+    compiled, generated = ik.linear_sums(pi, n_points, m, c, xr, f), ik.linear_sums_generated(pi, n_points, m, c, xr, f)
+    for a, b in zip(compiled, generated):
+        np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-13 * np.abs(b).max())
+    xyz = np.ascontiguousarray(np.c_[rng.normal(0, 200, (n_points, 2)), rng.normal(0, 30, n_points)].T)
+    xyz[2, :5] = 2000.0  # above the cameras: their observations are behind (W >= 0)
+    w = rng.uniform(0.5, 2.0, (2, n))
+    xy, pp = rng.normal(0, 20, (2, n)), rng.normal(0, 0.1, (2, n))
+    compiled, generated = ik.linearize(pi, xyz, m, c, f, w, xy, pp), ik.linearize_generated(pi, xyz, m, c, f, w, xy, pp)
+    behind = compiled[0]
+    assert behind.any() and not behind.all()
+    np.testing.assert_array_equal(behind, generated[0])
+    for a, b in zip(compiled[1:4], generated[1:4]):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.abs(b).max())
+    np.testing.assert_allclose(compiled[4][:, ~behind], generated[4][:, ~behind], rtol=1e-12, atol=1e-12)

@@ -189,3 +189,33 @@ def test_local_increment_is_left_multiplication():
     """M_new = exp([d]x) M: for M = I and d = (0, 0, t), M_new is M_kappa(-t) of the chapter."""
     t = 0.2
     np.testing.assert_allclose(rotation_from_rotvec([0, 0, t]), rotation_matrix(0, 0, -t), atol=1e-15)
+
+
+def test_the_exponential_is_continuous_across_its_series_branch():
+    """Just below and above t^2 = 1e-8, where the series replaces sin(t)/t and (1 - cos t)/t^2,
+    the matrices agree with scipy to rounding, and the two sides meet."""
+    axis = np.array([0.48, -0.6, 0.64])
+    t = np.array([1e-4 * (1 - 1e-9), 1e-4 * (1 + 1e-9), 1e-4])
+    r = axis[None, :] * t[:, None]
+    m = rotation_from_rotvec(r)
+    np.testing.assert_allclose(m, Rotation.from_rotvec(r).as_matrix(), atol=2e-16)
+    np.testing.assert_allclose(m[0], m[1], atol=1e-12)
+
+
+def test_the_symbolic_exponential_differentiates_to_the_cross_product_matrix():
+    """d exp([r]x)/dr_k at r = 0 is [e_k]x (the solver's minimal increment), and away from 0 the
+    generated Jacobian agrees with finite differences of the numeric exponential."""
+    import casadi as ca
+
+    from frame.rotation import rotation_from_rotvec_sx
+
+    r = ca.SX.sym("r", 3)
+    jacobian = ca.Function("j", [r], [ca.jacobian(ca.reshape(rotation_from_rotvec_sx(r).T, 9, 1), r)])
+    at_zero = np.asarray(jacobian(np.zeros(3)))
+    for k in range(3):
+        np.testing.assert_array_equal(at_zero[:, k].reshape(3, 3), skew(np.eye(3)[k]))
+    point = np.array([0.3, -1.1, 0.7])
+    h = 1e-6
+    numeric = np.stack([((rotation_from_rotvec(point + h * e) - rotation_from_rotvec(point - h * e)) / (2 * h)).ravel()
+                        for e in np.eye(3)], axis=-1)
+    np.testing.assert_allclose(np.asarray(jacobian(point)), numeric, atol=1e-9)

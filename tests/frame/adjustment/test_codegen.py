@@ -192,3 +192,42 @@ def test_outputs_are_written_into_given_arrays(isolated_cache):
     assert reused[1] is not buffers[1]
     for a, b in zip(reused, fresh):
         np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("backend", [pytest.param("c", marks=needs_compiler), "vm"])
+def test_broadcast_evaluates_like_a_ufunc(backend):
+    """Leading shapes broadcast; an input given once is read for every observation (no copies);
+    a 1-wide input may be a scalar; outputs keep the broadcast shape."""
+    batch = BatchFunction(nontrivial_function(), backend=backend)
+    x, y, z = random_inputs(12, seed=6)
+    grid = batch.broadcast(x.reshape(3, 4, 3), y[0], z[:4])  # (3, 4), (), (4,) leading shapes
+    assert [g.shape for g in grid] == [(3, 4, 3, 1), (3, 4, 2, 3), (3, 4, 3, 9)]
+    xs = x.reshape(12, 3)
+    direct = batch(xs, np.tile(y[0], (12, 1)), np.tile(z[:4], (3, 1)))
+    for a, b in zip(grid, direct):
+        np.testing.assert_array_equal(a.reshape(b.shape), b)
+    w = ca.SX.sym("w")
+    square = BatchFunction(ca.Function("square", [w], [w * w]), backend=backend)
+    np.testing.assert_array_equal(square.broadcast(3.0)[0], [[9.0]])
+    np.testing.assert_array_equal(square.broadcast(np.arange(4.0))[0][:, 0, 0], np.arange(4.0) ** 2)
+    with pytest.raises(ValueError, match=r"input 1 .* shape \(\.\.\., 2\)"):
+        batch.broadcast(x, np.zeros((12, 3)), z)
+
+
+def test_generated_functions_are_built_once_and_follow_no_codegen(monkeypatch):
+    from frame.adjustment.codegen import generated_function
+
+    builds = []
+
+    def build():
+        builds.append(1)
+        v = ca.SX.sym("v")
+        return ca.Function("generated_once_test", [v], [v + 1])
+
+    monkeypatch.delenv("PUSHBROOM_NO_CODEGEN", raising=False)
+    first = generated_function("generated_once_test", build)
+    assert generated_function("generated_once_test", build) is first and len(builds) == 1
+    monkeypatch.setenv("PUSHBROOM_NO_CODEGEN", "1")
+    vm = generated_function("generated_once_test", build)
+    assert vm.backend == "vm" and vm is not first
+    np.testing.assert_array_equal(vm.broadcast([1.0, 2.0])[0][:, 0, 0], [2.0, 3.0])

@@ -226,7 +226,7 @@ def test_the_fallback_note_is_printed_once_per_process(fresh_native, monkeypatch
     monkeypatch.setenv("PUSHBROOM_NO_CODEGEN", "1")
     assert native.function_or_none(value_unit(2), "value", []) is None
     assert not kernels.available() and not kernels.available()
-    assert intersection_kernel.linear_sums([0], 1, [[1.0]] * 9, [[0.0]] * 3, [[0.0]] * 2, [100.0]) is None
+    assert intersection_kernel._kernel("linear_sums") is None
     x = ca.SX.sym("x")
     assert BatchFunction(ca.Function("note_test", [x], [x * x])).backend == "vm"
     assert native.load_kernel(VALUE_SOURCE, "load_kernel_test", "value", []) is None

@@ -231,3 +231,41 @@ def test_poly2d_input_jacobian_of_the_newton_inverse_against_finite_differences(
     numeric = np.stack([(form.evaluate(c, u + h * e) - form.evaluate(c, u - h * e)) / (2 * h)
                         for e in np.eye(2)], axis=-1)
     np.testing.assert_allclose(form.input_jacobian(c, u), numeric, rtol=1e-7, atol=1e-9)
+
+
+def test_generated_evaluation_is_the_chapter_equations():
+    """evaluate() (generated from each form's sx) against the chapter's equations written out here."""
+    from pushbroom.empirical.poly2d import CHAPTER_TERMS
+
+    rng = np.random.default_rng(31)
+    u3, u2 = rng.uniform(-1, 1, (50, 3)), rng.uniform(-1, 1, (50, 2))
+    g = np.column_stack([u3, np.ones(50)])
+    c = rng.normal(0, 0.4, 11)
+    den = u3 @ c[8:11] + 1.0
+    np.testing.assert_allclose(DLTForm().evaluate(c, u3), np.column_stack([g @ c[0:4] / den, g @ c[4:8] / den]),
+                               rtol=1e-14, atol=1e-14)
+    np.testing.assert_allclose(AffineForm().evaluate(c[:8], u3), np.column_stack([g @ c[0:4], g @ c[4:8]]),
+                               rtol=1e-14, atol=1e-14)
+    for degree in (1, 2, 3):
+        form = Poly2DForm(degree)
+        coefficients = rng.normal(0, 0.4, form.n_coefficients)
+        basis = np.column_stack([u2[:, 0] ** p * u2[:, 1] ** q for p, q in CHAPTER_TERMS if p + q <= degree])
+        m = basis.shape[1]
+        np.testing.assert_allclose(form.evaluate(coefficients, u2),
+                                   np.column_stack([basis @ coefficients[:m], basis @ coefficients[m:]]),
+                                   rtol=1e-14, atol=1e-14)
+        np.testing.assert_allclose(form.basis(u2), basis, rtol=1e-15, atol=1e-15)  # the design matrix
+
+
+@pytest.mark.parametrize("form", [AffineForm(), DLTForm(), Poly2DForm(3)], ids=lambda f: "_".join(map(str, f.key)))
+def test_generated_jacobians_against_finite_differences(form):
+    rng = np.random.default_rng(32)
+    c = rng.normal(0, 0.3, form.n_coefficients)
+    u = rng.uniform(-1, 1, (9, form.input_dim))
+    h = 1e-6
+    numeric_c = np.stack([(form.evaluate(c + h * e, u) - form.evaluate(c - h * e, u)) / (2 * h)
+                          for e in np.eye(form.n_coefficients)], axis=-1)
+    numeric_u = np.stack([(form.evaluate(c, u + h * e) - form.evaluate(c, u - h * e)) / (2 * h)
+                          for e in np.eye(form.input_dim)], axis=-1)
+    np.testing.assert_allclose(form.coefficient_jacobian(c, u), numeric_c, rtol=1e-7, atol=1e-9)
+    np.testing.assert_allclose(form.input_jacobian(c, u), numeric_u, rtol=1e-7, atol=1e-9)
