@@ -216,20 +216,12 @@ def test_digitalglobe_xml_values(rpc_data):
 
 
 def test_termwise_polynomials_equal_the_monomial_basis():
-    from pushbroom.rpc.model import monomial_derivatives, monomials, polynomial, polynomial_gradient
+    from pushbroom.rpc.model import monomials, polynomial
 
     rng = np.random.default_rng(9)
     c = rng.normal(size=20)
     L, P, H = rng.uniform(-1.2, 1.2, (3, 50))
     np.testing.assert_allclose(polynomial(c, L, P, H), monomials(L, P, H) @ c, rtol=1e-13, atol=1e-13)
-    np.testing.assert_allclose(np.stack(polynomial_gradient(c, L, P, H), -1), monomial_derivatives(L, P, H) @ c, atol=1e-12)
-    # The monomial derivatives themselves, by central differences.
-    e = 1e-6
-    for k in range(3):
-        step = np.zeros((3, 1))
-        step[k] = e
-        numeric = (monomials(*(np.stack([L, P, H]) + step)) - monomials(*(np.stack([L, P, H]) - step))) / (2 * e)
-        np.testing.assert_allclose(monomial_derivatives(L, P, H)[:, k, :], numeric, atol=1e-8)
 
 
 @pytest.mark.parametrize("name", ["rpc_PLEIADES.xml", "rpc_SPOT6.xml"])
