@@ -275,15 +275,20 @@ def test_cache_directory_follows_the_environment(monkeypatch, tmp_path):
 
 
 def test_every_c_source_is_package_data():
-    """The kernels are read from the installed package: pyproject's package-data must ship them."""
+    """The kernels are read from the installed package: pyproject's package-data must ship every C file."""
     if sys.version_info >= (3, 11):
         import tomllib
     else:  # pragma: no cover
         import tomli as tomllib
     root = Path(native.__file__).parents[2]
-    config = tomllib.loads((root / "pyproject.toml").read_text())
-    patterns = config["tool"]["setuptools"]["package-data"]["frame"]
-    sources = [p.relative_to(root / "frame").as_posix() for p in (root / "frame").rglob("*.c")]
-    assert sources and all(any(fnmatch.fnmatch(s, p) for p in patterns) for s in sources), (sources, patterns)
-    for name in sources:
-        assert native.source_file(Path(name).name)  # readable through importlib.resources
+    package_data = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
+    missing = []
+    for package in ("frame", "pushbroom"):
+        patterns = package_data.get(package, [])
+        for path in (root / package).rglob("*.c"):
+            name = path.relative_to(root / package).as_posix()
+            if not any(fnmatch.fnmatch(name, p) for p in patterns):
+                missing.append(f"{package}/{name}")
+    assert missing == []
+    sources = sorted((root / "frame" / "native" / "src").glob("*.c"))
+    assert sources and all(native.source_file(p.name) == p.read_text() for p in sources)  # through importlib.resources
