@@ -20,6 +20,7 @@ import os
 import platform
 import shlex
 import shutil
+import struct
 import subprocess
 import sys
 import threading
@@ -71,8 +72,6 @@ class Toolchain:
 
 
 def _pointer_size() -> int:
-    import struct
-
     return struct.calcsize("P")
 
 

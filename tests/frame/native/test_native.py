@@ -101,7 +101,7 @@ def test_this_machines_compiler_resolves_march_native():
         assert any(t.startswith("-m") and t != "-march=" for t in tools.target[1:])
 
 
-def test_without_a_compiler_target_the_cpu_is_described(monkeypatch):
+def test_without_a_compiler_target_the_cpu_is_described():
     description = toolchain._cpu_description()
     assert description[0] in ("cpuinfo", "processor") and len(description) >= 2
     if Path("/proc/cpuinfo").exists():
