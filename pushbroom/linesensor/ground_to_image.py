@@ -178,7 +178,7 @@ _ARGTYPES = None
 
 
 def _kernel():
-    from ..linescan.compiled import DBL, I64, INT, PTR, load_kernel
+    from frame.native import DBL, I64, INT, PTR, load_kernel
 
     global _ARGTYPES
     if _ARGTYPES is None:

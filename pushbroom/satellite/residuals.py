@@ -39,7 +39,7 @@ import casadi as ca
 from frame.adjustment.data_layout import DataLayout
 from frame.adjustment.manifolds import Euclidean
 from frame.adjustment.problem import ResidualKind, residual_kind
-from frame.rotation import rotation_from_rotvec_sx
+from frame.rotation import rotation_from_elements_sx, rotation_from_rotvec_sx
 
 from ..linesensor.corrections import SPEED_OF_LIGHT_M_S, apparent_from_true_sx
 
@@ -66,13 +66,9 @@ SATELLITE_POINT_DATA = DataLayout([
 ])
 
 
-def _matrix(elements):
-    return ca.reshape(elements, 3, 3).T  # row-major 9-vector -> 3 x 3
-
-
 def detector_coordinates_sx(corrections, point_frame, f):
     """(a, b) of a ground point (module docstring) as SX; ``f`` the fields of :data:`SATELLITE_POINT_DATA`."""
-    x = ca.mtimes(_matrix(f.frame_from_ecef).T, point_frame) + f.frame_origin
+    x = ca.mtimes(rotation_from_elements_sx(f.frame_from_ecef).T, point_frame) + f.frame_origin
     centre = f.centre + corrections[6:9]
     correction = rotation_from_rotvec_sx(corrections[0:3] + corrections[3:6] * f.dt)
     omega = f.omega
@@ -81,8 +77,10 @@ def detector_coordinates_sx(corrections, point_frame, f):
     true = (straight - centre) / ca.norm_2(straight - centre)
     inertial_velocity = f.aberration * (f.velocity + ca.cross(omega, centre))
     seen = apparent_from_true_sx(true, inertial_velocity)
-    camera_from_world = ca.mtimes(ca.mtimes(_matrix(f.world_from_body), correction), _matrix(f.body_from_camera)).T
-    w = ca.mtimes(_matrix(f.detector_basis), ca.mtimes(camera_from_world, seen))
+    world_from_camera = ca.mtimes(ca.mtimes(rotation_from_elements_sx(f.world_from_body), correction),
+                                  rotation_from_elements_sx(f.body_from_camera))
+    camera_from_world = world_from_camera.T
+    w = ca.mtimes(rotation_from_elements_sx(f.detector_basis), ca.mtimes(camera_from_world, seen))
     return w[0] / w[2], w[1] / w[2]
 
 
