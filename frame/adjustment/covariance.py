@@ -10,6 +10,9 @@ cofactor matrix equals the covariance for sigma0 = 1):
 The covariance is sigma0^2 Q.  Q_rr is formed densely (one solve per reduced unknown, with the
 same factorisation), so this is meant for blocks up to some ten thousand reduced unknowns; the
 point blocks and the cross terms come from vectorised gathers of Q_rr over point incidences.
+With several eliminated sets, Q_re and Q_pp are formed for each (the blocks of one set, and
+their cross terms with the reduced unknowns); the cofactors between blocks of two different
+eliminated sets are not formed (no observation touches two of them, so no statistic needs them).
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from ..errors import InputError
 from . import kernels
 from .linear_solvers import factorize
 from .normal_equations import Linearization, NormalEquationStructure, ReducedSystem, _incidence_pairs
+from .scatter import scatter_add
 
 __all__ = ["Cofactors", "cofactors", "MAX_DENSE_REDUCED"]
 
@@ -37,16 +41,29 @@ class Cofactors:
     ----------
     reduced : ndarray (n_r, n_r)
         Q_rr (zero rows/columns for fixed coordinates).
-    cross_incidence : list of ndarray (n_inc_s, k_s, d)
-        Q_re for every point incidence of every reduced set.
-    points : ndarray (n_p, d, d)
-        Q_pp of every point.
+    cross_incidence : list (per eliminated set) of list (per reduced set) of ndarray (n_inc, k_s, d)
+        Q_re for every incidence of every reduced set with the blocks of each eliminated set.
+    eliminated_blocks : list of ndarray (size_e, d_e, d_e)
+        Q of every block of every eliminated set (``structure.eliminated_sets`` order).
     """
 
     structure: NormalEquationStructure
     reduced: np.ndarray
     cross_incidence: list
-    points: np.ndarray
+    eliminated_blocks: list
+
+    def eliminated(self, name: str) -> np.ndarray:
+        """Q blocks (size, d, d) of the eliminated set ``name``."""
+        try:
+            return self.eliminated_blocks[self.structure.eliminated_index[name]]
+        except KeyError:
+            raise InputError(f"cofactors: {name!r} is not an eliminated parameter set (eliminated: "
+                             f"{sorted(self.structure.eliminated_index)})") from None
+
+    @property
+    def points(self) -> np.ndarray:
+        """Q_pp (n_p, 3, 3) of the eliminated set ``points`` (every block's points)."""
+        return self.eliminated("points")
 
     def reduced_block(self, set_index: int, nodes_a, set_b: int | None = None, nodes_b=None) -> np.ndarray:
         """Q_rr blocks (n, k_a, k_b) between node pairs (default: the diagonal blocks of ``nodes_a``)."""
@@ -81,46 +98,58 @@ def cofactors(structure: NormalEquationStructure, lin: Linearization, linear_sol
         q_rr[:, start:stop] = factor.solve(rhs).reshape(st.n_reduced, -1)
     q_rr *= free[:, None] * free[None, :]
     q_rr = 0.5 * (q_rr + q_rr.T)
-    cross, q_pp = [], np.zeros((st.n_points, st.point_dim, st.point_dim))
-    if st.n_points and kernels.available():
-        v_inv = info["V_inv"] * (st.point_free[:, :, None] & st.point_free[:, None, :])
-        cross, q_pp = _point_cofactors_compiled(st, system, v_inv, q_rr)
-    elif st.n_points:
-        v_inv = info["V_inv"] * (st.point_free[:, :, None] & st.point_free[:, None, :])
-        y = [np.matmul(w, v_inv[points]) for w, (points, _) in zip(system.w_incidence, st.incidences)]
-        q_pp = v_inv.copy()
-        for sa, (points_a, nodes_a) in enumerate(st.incidences):
-            acc = np.zeros((len(points_a), st.reduced_sets[sa].tangent_dim, st.point_dim))
-            for sb, (points_b, nodes_b) in enumerate(st.incidences):
-                ia, ib = _incidence_pairs(points_a, points_b, same=False)
-                if len(ia) == 0:
-                    continue
-                blocks = _gather(q_rr, st, sa, nodes_a[ia], sb, nodes_b[ib])
-                acc -= _scatter_rows(ia, np.matmul(blocks, y[sb][ib]), len(points_a))
-            cross.append(acc)
-            q_pp -= _scatter_rows(points_a, np.matmul(y[sa].transpose(0, 2, 1), acc), st.n_points)
-        q_pp = 0.5 * (q_pp + q_pp.transpose(0, 2, 1))
-    return Cofactors(structure=st, reduced=q_rr, cross_incidence=cross, points=q_pp)
+    cross, blocks = [], []
+    compiled = kernels.available()
+    for e, eliminated in enumerate(st.eliminated_sets):
+        if not eliminated.size:
+            cross.append([np.zeros((0, s.tangent_dim, eliminated.dim)) for s in st.reduced_sets])
+            blocks.append(np.zeros((0, eliminated.dim, eliminated.dim)))
+            continue
+        v_inv = info["V_inv"][e] * (eliminated.free[:, :, None] & eliminated.free[:, None, :])
+        point_cofactors = _point_cofactors_compiled if compiled else _point_cofactors_numpy
+        cross_e, q_pp = point_cofactors(st, eliminated, system.w_incidence[e], v_inv, q_rr)
+        cross.append(cross_e)
+        blocks.append(q_pp)
+    return Cofactors(structure=st, reduced=q_rr, cross_incidence=cross, eliminated_blocks=blocks)
 
 
-def _point_cofactors_compiled(st, system, v_inv, q_rr):
-    """Q_re per incidence and Q_pp per point with the compiled kernels (no gathered Q_rr blocks).
+def _point_cofactors_numpy(st, eliminated, w_incidence, v_inv, q_rr):
+    """Q_re per incidence and Q_pp per block of one eliminated set by gathered blocks (no compiler)."""
+    y = [np.matmul(w, v_inv[points]) for w, (points, _) in zip(w_incidence, eliminated.incidences)]
+    q_pp = v_inv.copy()
+    cross = []
+    for sa, (points_a, nodes_a) in enumerate(eliminated.incidences):
+        acc = np.zeros((len(points_a), st.reduced_sets[sa].tangent_dim, eliminated.dim))
+        for sb, (points_b, nodes_b) in enumerate(eliminated.incidences):
+            ia, ib = _incidence_pairs(points_a, points_b, same=False)
+            if len(ia) == 0:
+                continue
+            blocks = _gather(q_rr, st, sa, nodes_a[ia], sb, nodes_b[ib])
+            acc -= scatter_add(ia, np.matmul(blocks, y[sb][ib]), len(points_a))
+        cross.append(acc)
+        q_pp -= scatter_add(points_a, np.matmul(y[sa].transpose(0, 2, 1), acc), eliminated.size)
+    q_pp = 0.5 * (q_pp + q_pp.transpose(0, 2, 1))
+    return cross, q_pp
 
-    Q_re[i] = -sum_j Q_rr[node_i, node_j] Y_j over the incidences j of the point of incidence i,
+
+def _point_cofactors_compiled(st, eliminated, w_incidence, v_inv, q_rr):
+    """Q_re per incidence and Q_pp per block with the compiled kernels (no gathered Q_rr blocks).
+
+    Q_re[i] = -sum_j Q_rr[node_i, node_j] Y_j over the incidences j of the block of incidence i,
     Q_pp = V^-1 - sum_i Y_i^T Q_re[i]; the Q_rr blocks are read in place from the dense matrix.
     """
-    d, n_r = st.point_dim, st.n_reduced
+    d, n_r = eliminated.dim, st.n_reduced
     y = []
-    for w, (points, _) in zip(system.w_incidence, st.incidences):
+    for w, (points, _) in zip(w_incidence, eliminated.incidences):
         out = np.empty_like(w)
         kernels.matmul_gather_scatter(w, v_inv, points, out, overwrite=True)  # Y_i = W_i V_p^-1
         y.append(out)
     q_pp = v_inv.copy()
     cross = []
-    for sa, (points_a, nodes_a) in enumerate(st.incidences):
+    for sa, (points_a, nodes_a) in enumerate(eliminated.incidences):
         ka = st.reduced_sets[sa].tangent_dim
         acc = np.zeros((len(points_a), ka, d))
-        for sb, (points_b, nodes_b) in enumerate(st.incidences):
+        for sb, (points_b, nodes_b) in enumerate(eliminated.incidences):
             ia, ib = _incidence_pairs(points_a, points_b, same=False)
             if len(ia) == 0:
                 continue
@@ -139,9 +168,3 @@ def _gather(q, st, sa, nodes_a, sb, nodes_b):
     rows = st.node_offsets(sa, nodes_a)[:, None] + np.arange(ka)
     cols = st.node_offsets(sb, nodes_b)[:, None] + np.arange(kb)
     return q[rows[:, :, None], cols[:, None, :]]
-
-
-def _scatter_rows(index, values, n):
-    from .scatter import scatter_add
-
-    return scatter_add(index, values, n)

@@ -1,8 +1,9 @@
-"""Normal equations with the point-block Schur complement (the chapter's reduced normal equations).
+"""Normal equations with the Schur complement of eliminated blocks (the chapter's reduced normal equations).
 
-With whitened residuals r (r_i / sigma_i, times the square root of any robust weight) and their
-tangent Jacobian J = [J_r J_e] split into reduced parameters (EO, interior, trajectories) and
-eliminated point blocks, the Gauss-Newton / Levenberg-Marquardt step solves
+With whitened residuals r (W (f(x) - l), W = diag(1 / sigma) or the inverse Cholesky factor of
+an observation's covariance, times the square root of any robust weight) and their tangent
+Jacobian J = [J_r J_e] split into reduced parameters (EO, interior, trajectories) and
+eliminated blocks (points), the Gauss-Newton / Levenberg-Marquardt step solves
 
     [ U    W ] [dr]   [b_r]        U = J_r^T J_r + lambda D_r,   W = J_r^T J_e,
     [ W^T  V ] [de] = [b_e],       V = J_e^T J_e + lambda D_e,   b = -J^T r.
@@ -11,6 +12,12 @@ V is block diagonal (one 3x3 block per point), so the points are eliminated:
 
     S dr = b_r - W V^-1 b_e,       S = U - W V^-1 W^T          (reduced normal equations)
     de_p = V_p^-1 (b_e,p - W_p^T dr)                           (back-substitution)
+
+Several parameter sets may be eliminated (points, per-observation nuisance blocks): V is then
+block diagonal over all their blocks as long as no observation touches two eliminated blocks,
+so every residual group may read at most one eliminated set, once (a group that reads two is
+refused with the names of both: its observations would couple their blocks).  Each eliminated
+set contributes its own term, S = U - sum_e W_e V_e^-1 W_e^T.
 
 S is sparse: two reduced blocks couple only where one observation, or one point, touches both.
 The sparsity pattern of S is computed once per problem (:class:`NormalEquationStructure`); each
@@ -26,6 +33,7 @@ are then empty and get a unit diagonal, so their increments solve to exactly zer
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
@@ -35,7 +43,7 @@ from . import kernels
 from .problem import Problem
 from .scatter import scatter_add
 
-__all__ = ["NormalEquationStructure", "Linearization", "ReducedSystem"]
+__all__ = ["NormalEquationStructure", "EliminatedSet", "GroupLayout", "Linearization", "ReducedSystem"]
 
 #: Schur-complement pairs processed per chunk (bounds memory to a few hundred MB).
 SCHUR_CHUNK_PAIRS = 400_000
@@ -52,106 +60,31 @@ class _Contribution:
     symmetrize: np.ndarray  # (n,) bool, cross terms landing on a diagonal slot: add v + v^T
 
 
-class NormalEquationStructure:
-    """Everything about the normal equations that does not change between iterations.
+class EliminatedSet:
+    """A parameter set eliminated by the Schur complement, and how the reduced sets see it.
 
-    Parameters
+    Attributes
     ----------
-    problem : Problem
-        At most one parameter set may have ``eliminate=True``; every residual group touches it
-        at most once.
+    parameter_set : ParameterSet
+    name : str
+    size, dim : int
+        Blocks (points) and their tangent dimension d.
+    free : ndarray of bool, shape (size, dim)
+    incidences : list of (blocks, nodes), one per reduced set
+        The unique pairs (eliminated block, reduced node) that some observation touches.
+    schur_pairs : list of (sa, sb, ia, ib, slots, pair)
+        Pairs of incidences of reduced sets sa <= sb that share an eliminated block, with the
+        slot of S every product Y_ia W_ib^T lands in (point order: the compiled kernel's input).
     """
 
-    def __init__(self, problem: Problem):
-        self.problem = problem
-        sets = list(problem.parameter_sets.values())
-        eliminated = [s for s in sets if s.eliminate]
-        if len(eliminated) > 1:
-            raise InputError("at most one parameter set can be eliminated by the Schur complement")
-        self.eliminated = eliminated[0] if eliminated else None
-        self.reduced_sets = [s for s in sets if not s.eliminate]
-        self.set_index = {s.name: i for i, s in enumerate(self.reduced_sets)}
-        self.set_offset = np.zeros(len(self.reduced_sets) + 1, dtype=np.int64)
-        for i, s in enumerate(self.reduced_sets):
-            self.set_offset[i + 1] = self.set_offset[i] + len(s) * s.tangent_dim
-        self.n_reduced = int(self.set_offset[-1])
-        self.n_points = len(self.eliminated) if self.eliminated is not None else 0
-        self.point_dim = self.eliminated.tangent_dim if self.eliminated is not None else 0
-
-        # Per group: which inputs are reduced (position, set index) and which is eliminated.
-        self.group_layout = []
-        for group in problem.residual_groups:
-            reduced = []
-            eliminated_position = None
-            for position, name in enumerate(group.parameter_sets):
-                if self.eliminated is not None and name == self.eliminated.name:
-                    if eliminated_position is not None:
-                        raise InputError(f"residual group {group.name!r} touches the eliminated set twice")
-                    eliminated_position = position
-                else:
-                    reduced.append((position, self.set_index[name]))
-            self.group_layout.append((reduced, eliminated_position))
-
-        self._slot_keys = {}  # canonical pair -> list of key arrays (node_a * n_b + node_b)
-        pending = []
-        # U: pairs of reduced inputs of one observation.
-        self.u_contributions = []
-        for g, (reduced, _) in enumerate(self.group_layout):
-            group = problem.residual_groups[g]
-            for ia, (pa, sa) in enumerate(reduced):
-                for pb, sb in reduced[ia:]:
-                    handle = self._register(sa, group.indices[pa], sb, group.indices[pb], cross=(pa != pb))
-                    pending.append(handle)
-                    self.u_contributions.append((g, pa, pb, handle))
-
-        # Point incidences: unique (point, reduced node) pairs per reduced set.
-        self.incidences = []  # per reduced set: (points, nodes)
-        self.incidence_of = {}  # (group, position) -> incidence index per observation
-        schur = []
-        if self.eliminated is not None:
-            for s_index in range(len(self.reduced_sets)):
-                keys, owners = [], []
-                for g, (reduced, pe) in enumerate(self.group_layout):
-                    if pe is None:
-                        continue
-                    group = problem.residual_groups[g]
-                    for pa, sa in reduced:
-                        if sa == s_index:
-                            keys.append(group.indices[pe] * len(self.reduced_sets[s_index]) + group.indices[pa])
-                            owners.append((g, pa))
-                if not keys:
-                    self.incidences.append((np.zeros(0, np.int64), np.zeros(0, np.int64)))
-                    continue
-                unique, inverse = np.unique(np.concatenate(keys), return_inverse=True)
-                n_nodes = len(self.reduced_sets[s_index])
-                self.incidences.append((unique // n_nodes, unique % n_nodes))
-                start = 0
-                for (g, pa), k in zip(owners, keys):
-                    self.incidence_of[(g, pa)] = inverse[start : start + len(k)]
-                    start += len(k)
-            # Schur: pairs of incidences sharing a point.
-            for sa in range(len(self.reduced_sets)):
-                for sb in range(sa, len(self.reduced_sets)):
-                    ia, ib = _incidence_pairs(self.incidences[sa][0], self.incidences[sb][0], same=(sa == sb))
-                    if len(ia) == 0:
-                        continue
-                    if sa == sb:
-                        # Y_i W_j^T = (Y_j W_i^T)^T: order each pair so the first node is the
-                        # smaller one, and every block lands in its slot untransposed.
-                        nodes = self.incidences[sa][1]
-                        flip = nodes[ia] > nodes[ib]
-                        ia, ib = np.where(flip, ib, ia), np.where(flip, ia, ib)
-                    handle = self._register(
-                        sa, self.incidences[sa][1][ia], sb, self.incidences[sb][1][ib], cross=False
-                    )
-                    pending.append(handle)
-                    schur.append((sa, sb, ia, ib, handle))
-        self._finalize(pending)
-        # Schur pairs in point order (the incidences of one point are read together, so they
-        # stay in cache) with the slot of every pair: what the compiled kernel takes.
-        self.schur_pairs = [
-            (sa, sb, ia, ib, h["contribution"].slots, h["contribution"].pair) for sa, sb, ia, ib, h in schur
-        ]
+    def __init__(self, parameter_set):
+        self.parameter_set = parameter_set
+        self.name = parameter_set.name
+        self.size = len(parameter_set)
+        self.dim = parameter_set.tangent_dim
+        self.free = parameter_set.free.copy()
+        self.incidences = []
+        self.schur_pairs = []
         self._sorted_schur = None
 
     @property
@@ -166,6 +99,122 @@ class NormalEquationStructure:
                 contribution = _Contribution(pair=pair, slots=slot[order], swap_sets=False, transpose=none, symmetrize=none)
                 self._sorted_schur.append((sa, sb, ia[order], ib[order], {"contribution": contribution}))
         return self._sorted_schur
+
+
+class GroupLayout(NamedTuple):
+    """Which inputs of a residual group are reduced, and which (at most one) is eliminated.
+
+    ``reduced``: (input position, reduced set index) pairs; ``eliminated_position``: the input
+    that reads an eliminated set, and ``eliminated_set`` its index in
+    ``NormalEquationStructure.eliminated_sets`` (both None when the group touches none).
+    """
+
+    reduced: list
+    eliminated_position: int | None
+    eliminated_set: int | None
+
+
+class NormalEquationStructure:
+    """Everything about the normal equations that does not change between iterations.
+
+    Parameters
+    ----------
+    problem : Problem
+        Any number of parameter sets may have ``eliminate=True`` (points, per-observation
+        nuisance blocks); every residual group touches at most one of them, and that one at
+        most once, so that V stays block diagonal (module docstring).
+    """
+
+    def __init__(self, problem: Problem):
+        self.problem = problem
+        sets = list(problem.parameter_sets.values())
+        self.eliminated_sets = [EliminatedSet(s) for s in sets if s.eliminate]
+        self.eliminated_index = {e.name: i for i, e in enumerate(self.eliminated_sets)}
+        self.reduced_sets = [s for s in sets if not s.eliminate]
+        self.set_index = {s.name: i for i, s in enumerate(self.reduced_sets)}
+        self.set_offset = np.zeros(len(self.reduced_sets) + 1, dtype=np.int64)
+        for i, s in enumerate(self.reduced_sets):
+            self.set_offset[i + 1] = self.set_offset[i] + len(s) * s.tangent_dim
+        self.n_reduced = int(self.set_offset[-1])
+
+        # Per group: which inputs are reduced (position, set index) and which is eliminated.
+        self.group_layout = []
+        for group in problem.residual_groups:
+            reduced = []
+            eliminated = None
+            for position, name in enumerate(group.parameter_sets):
+                e = self.eliminated_index.get(name)
+                if e is None:
+                    reduced.append((position, self.set_index[name]))
+                    continue
+                if eliminated is not None:
+                    other = group.parameter_sets[eliminated[0]]
+                    if other == name:
+                        raise InputError(f"residual group {group.name!r} touches the eliminated set {name!r} twice")
+                    raise InputError(
+                        f"residual group {group.name!r} touches two eliminated sets, {other!r} and {name!r}: its "
+                        "observations would couple their blocks, and the eliminated part of the normal equations "
+                        "would no longer be block diagonal; make one parameter set of the joint blocks, or keep one "
+                        "of the two sets reduced (eliminate=False)")
+                eliminated = (position, e)
+            self.group_layout.append(GroupLayout(reduced, *(eliminated or (None, None))))
+        self._slot_keys = {}  # canonical pair -> list of key arrays (node_a * n_b + node_b)
+        pending = []
+        # U: pairs of reduced inputs of one observation.
+        self.u_contributions = []
+        for g, (reduced, _, _) in enumerate(self.group_layout):
+            group = problem.residual_groups[g]
+            for ia, (pa, sa) in enumerate(reduced):
+                for pb, sb in reduced[ia:]:
+                    handle = self._register(sa, group.indices[pa], sb, group.indices[pb], cross=(pa != pb))
+                    pending.append(handle)
+                    self.u_contributions.append((g, pa, pb, handle))
+
+        # Incidences: unique (eliminated block, reduced node) pairs per eliminated and reduced set.
+        self.incidence_of = {}  # (group, position) -> incidence index per observation
+        schur = []
+        for e, eliminated in enumerate(self.eliminated_sets):
+            for s_index in range(len(self.reduced_sets)):
+                keys, owners = [], []
+                for g, (reduced, pe, ge) in enumerate(self.group_layout):
+                    if ge != e:
+                        continue
+                    group = problem.residual_groups[g]
+                    for pa, sa in reduced:
+                        if sa == s_index:
+                            keys.append(group.indices[pe] * len(self.reduced_sets[s_index]) + group.indices[pa])
+                            owners.append((g, pa))
+                if not keys:
+                    eliminated.incidences.append((np.zeros(0, np.int64), np.zeros(0, np.int64)))
+                    continue
+                unique, inverse = np.unique(np.concatenate(keys), return_inverse=True)
+                n_nodes = len(self.reduced_sets[s_index])
+                eliminated.incidences.append((unique // n_nodes, unique % n_nodes))
+                start = 0
+                for (g, pa), k in zip(owners, keys):
+                    self.incidence_of[(g, pa)] = inverse[start : start + len(k)]
+                    start += len(k)
+            # Schur: pairs of incidences sharing an eliminated block.
+            incidences = eliminated.incidences
+            for sa in range(len(self.reduced_sets)):
+                for sb in range(sa, len(self.reduced_sets)):
+                    ia, ib = _incidence_pairs(incidences[sa][0], incidences[sb][0], same=(sa == sb))
+                    if len(ia) == 0:
+                        continue
+                    if sa == sb:
+                        # Y_i W_j^T = (Y_j W_i^T)^T: order each pair so the first node is the
+                        # smaller one, and every block lands in its slot untransposed.
+                        nodes = incidences[sa][1]
+                        flip = nodes[ia] > nodes[ib]
+                        ia, ib = np.where(flip, ib, ia), np.where(flip, ia, ib)
+                    handle = self._register(sa, incidences[sa][1][ia], sb, incidences[sb][1][ib], cross=False)
+                    pending.append(handle)
+                    schur.append((e, sa, sb, ia, ib, handle))
+        self._finalize(pending)
+        # Schur pairs in point order (the incidences of one point are read together, so they
+        # stay in cache) with the slot of every pair: what the compiled kernel takes.
+        for e, sa, sb, ia, ib, h in schur:
+            self.eliminated_sets[e].schur_pairs.append((sa, sb, ia, ib, h["contribution"].slots, h["contribution"].pair))
 
     # -- pattern -------------------------------------------------------------------------------
     def _register(self, sa, nodes_a, sb, nodes_b, cross):
@@ -252,7 +301,6 @@ class NormalEquationStructure:
         self.diagonal_positions = position[diag_entries]
         free = [s.free.ravel() for s in self.reduced_sets]
         self.reduced_free = np.concatenate(free) if free else np.zeros(0, bool)
-        self.point_free = self.eliminated.free.copy() if self.eliminated is not None else np.zeros((0, 0), bool)
 
     def workspace(self, key, shape) -> np.ndarray:
         """A float64 scratch array of ``shape`` kept between iterations (contents undefined)."""
@@ -355,7 +403,8 @@ class Linearization:
     Attributes
     ----------
     residuals : list of ndarray (n_g, m_g)
-        Whitened residuals r / sigma (times sqrt(robust weight)); inactive observations are 0.
+        Whitened residuals (r / sigma, or W r for covariance blocks, times the square root of
+        any robust weight); inactive observations are 0.
     jacobians : list of list of ndarray (n_g, m_g, k)
         Whitened tangent Jacobians, fixed columns zeroed, inactive rows 0.
     raw_residuals : list of ndarray (n_g, m_g)
@@ -372,21 +421,31 @@ class Linearization:
         if spare is not None:
             recycle._buffers = []  # handed over: the old object must not give them out twice
         self._structure = structure
+        compiled = kernels.available()
         for g, group in enumerate(problem.residual_groups):
-            # Whole parameter sets and the observations' block indices: the compiled kernel gathers.
-            values = [problem.parameter_sets[name].values for name in group.parameter_sets]
             out = spare[g] if spare is not None and g < len(spare) else None
-            raw, jac = group.kind.evaluate(values, group.data, rows=group.indices, out=out)
+            raw, jac = group.evaluate(problem, out=out)
             self._buffers.append(group.kind.evaluate_buffers(raw, jac))
-            scale = group.active[:, None] / group.sigma
-            if weights is not None and weights[g] is not None:
-                scale = scale * np.sqrt(weights[g])[:, None]
+            robust = weights is not None and weights[g] is not None
             self.raw_residuals.append(raw)
-            self.residuals.append(raw * scale)
+            if group.noise is not None:
+                # Covariance blocks: r_w = W r, J_w = W J per observation, then the scalar
+                # activity and robust weight of the observation.
+                whitening = group.noise.whitening
+                factor = group.active.astype(float)
+                if robust:
+                    factor = factor * np.sqrt(weights[g])
+                self.residuals.append(np.einsum("nij,nj->ni", whitening, raw) * factor[:, None])
+                scale = np.broadcast_to(factor[:, None], raw.shape)
+                jac = [np.matmul(whitening, j) for j in jac]  # fresh arrays, scaled in place below
+            else:
+                scale = group.active[:, None] / group.sigma
+                if robust:
+                    scale = scale * np.sqrt(weights[g])[:, None]
+                self.residuals.append(raw * scale)
             if with_jacobians:
                 whitened = []
                 unit = bool(np.all(scale == 1.0))  # unit weights: the evaluated Jacobian as it is
-                compiled = kernels.available()
                 for name, index, j in zip(group.parameter_sets, group.indices, jac):
                     free = problem.parameter_sets[name].free
                     # C order: the block kernels read observation-major contiguous blocks.  The
@@ -397,7 +456,8 @@ class Linearization:
                     if compiled:
                         if not (unit and all_free):
                             kernels.scale_rows_columns(
-                                out, None if unit else scale, index, None if all_free else free.astype(float)
+                                out, None if unit else np.ascontiguousarray(scale), index,
+                                None if all_free else free.astype(float)
                             )
                     else:
                         if not unit:
@@ -413,7 +473,17 @@ class Linearization:
 
 
 class ReducedSystem:
-    """The normal equations of one linearization, reduced to the non-eliminated parameters."""
+    """The normal equations of one linearization, reduced to the non-eliminated parameters.
+
+    Attributes
+    ----------
+    slots_u : dict
+        The blocks of U (and, after :meth:`solve`, nothing else: S is formed from copies).
+    b_r : ndarray (n_reduced,)
+    V, b_e : list of ndarray (size_e, d_e, d_e) and (size_e, d_e), one per eliminated set
+    w_incidence : list (per eliminated set) of list (per reduced set) of ndarray (n_inc, k_s, d_e)
+        W = J_r^T J_e of every incidence.
+    """
 
     def __init__(self, structure: NormalEquationStructure, lin: Linearization, recycle=None):
         """``recycle``: a ReducedSystem of the same structure that is no longer used; its arrays
@@ -421,17 +491,17 @@ class ReducedSystem:
         cheaper than faulting in new memory for the largest of them, W per point incidence."""
         st = structure
         self.structure = st
-        n_p, d = st.n_points, st.point_dim
         if isinstance(recycle, ReducedSystem) and recycle.structure is st and recycle.slots_u is not None:
             slots, V, b_e, w_incidence = recycle.slots_u, recycle.V, recycle.b_e, recycle.w_incidence
             recycle.slots_u = recycle.V = recycle.b_e = recycle.w_incidence = None  # handed over
-            for array in [*slots.values(), V, b_e, *w_incidence]:
+            for array in [*slots.values(), *V, *b_e, *(w for per_set in w_incidence for w in per_set)]:
                 array.fill(0.0)
         else:
             slots = st.new_slot_arrays()
-            V = np.zeros((n_p, d, d))
-            b_e = np.zeros((n_p, d))
-            w_incidence = [np.zeros((len(inc[0]), s.tangent_dim, d)) for inc, s in zip(st.incidences, st.reduced_sets)] if st.eliminated is not None else []
+            V = [np.zeros((e.size, e.dim, e.dim)) for e in st.eliminated_sets]
+            b_e = [np.zeros((e.size, e.dim)) for e in st.eliminated_sets]
+            w_incidence = [[np.zeros((len(inc[0]), s.tangent_dim, e.dim)) for inc, s in zip(e.incidences, st.reduced_sets)]
+                           for e in st.eliminated_sets]
         b_r = np.zeros(st.n_reduced)
 
         compiled = kernels.available()
@@ -450,13 +520,12 @@ class ReducedSystem:
         """U, b_r, V, b_e and W by stacked products and scatters (no compiler)."""
         st = self.structure
         problem = st.problem
-        n_p = st.n_points
         for g, pa, pb, handle in st.u_contributions:
             ja = lin.jacobians[g][pa]
             jb = lin.jacobians[g][pb]
             c = handle["contribution"]
             st.add_blocks(slots, c, np.matmul(ja.transpose(0, 2, 1), jb))
-        for g, (reduced, pe) in enumerate(st.group_layout):
+        for g, (reduced, pe, e) in enumerate(st.group_layout):
             group = problem.residual_groups[g]
             r = lin.residuals[g]
             for pa, sa in reduced:
@@ -467,14 +536,14 @@ class ReducedSystem:
                 b_r += np.bincount((offsets[:, None] + np.arange(k)).ravel(), weights=grad.ravel(), minlength=st.n_reduced)
             if pe is not None:
                 je = lin.jacobians[g][pe]
-                points = group.indices[pe]
-                V += scatter_add(points, np.matmul(je.transpose(0, 2, 1), je), n_p)
-                b_e += scatter_add(points, -np.einsum("nmk,nm->nk", je, r), n_p)
+                blocks = group.indices[pe]
+                size = st.eliminated_sets[e].size
+                V[e] += scatter_add(blocks, np.matmul(je.transpose(0, 2, 1), je), size)
+                b_e[e] += scatter_add(blocks, -np.einsum("nmk,nm->nk", je, r), size)
                 for pa, sa in reduced:
                     ja = lin.jacobians[g][pa]
-                    w_incidence[sa] += scatter_add(
-                        st.incidence_of[(g, pa)], np.matmul(ja.transpose(0, 2, 1), je), len(w_incidence[sa])
-                    )
+                    w = w_incidence[e][sa]
+                    w += scatter_add(st.incidence_of[(g, pa)], np.matmul(ja.transpose(0, 2, 1), je), len(w))
 
     def _fill_compiled(self, lin, slots, b_r, V, b_e, w_incidence):
         """U, b_r, V, b_e and W of every group in one fused pass over its observations."""
@@ -483,7 +552,7 @@ class ReducedSystem:
         pairs_of = {}
         for g, pa, pb, handle in st.u_contributions:
             pairs_of.setdefault(g, []).append((pa, pb, handle["contribution"]))
-        for g, (reduced, pe) in enumerate(st.group_layout):
+        for g, (reduced, pe, e) in enumerate(st.group_layout):
             group = problem.residual_groups[g]
             jac = lin.jacobians[g]
             position = {pa: i for i, (pa, _) in enumerate(reduced)}
@@ -501,8 +570,8 @@ class ReducedSystem:
                 pairs.append((a, b, c.slots, slots[c.pair]))
             point = None
             if pe is not None:
-                w_parts = [(st.incidence_of[(g, pa)], w_incidence[sa]) for pa, sa in reduced]
-                point = (jac[pe], group.indices[pe], V, b_e, w_parts)
+                w_parts = [(st.incidence_of[(g, pa)], w_incidence[e][sa]) for pa, sa in reduced]
+                point = (jac[pe], group.indices[pe], V[e], b_e[e], w_parts)
             kernels.group_normal_equations(lin.residuals[g], inputs, pairs, point)
 
     def _diagonal(self, slots):
@@ -523,78 +592,100 @@ class ReducedSystem:
     def solve(self, damping: float, factorize, check_rank: bool = False):
         """Solve the damped system; returns (dr, de, info).
 
+        ``de`` holds the step of every eliminated set (a list, in the order of
+        ``structure.eliminated_sets``), ``info`` the factor, S and the inverse V blocks (a list).
         Marquardt damping: D = diag(N), floored so that unobserved free coordinates stay regular.
         """
         st = self.structure
         free_r = st.reduced_free
         d_u = np.where(free_r, damping * np.maximum(self.u_diagonal, 1e-12), 1.0)
         d_u = np.where(free_r, d_u, 1.0)
-        V = self.V.copy()
-        if st.n_points:
-            idx = np.arange(st.point_dim)
-            v_diag = V[:, idx, idx]
-            free_p = st.point_free
-            V[:, idx, idx] = np.where(free_p, v_diag * (1.0 + damping) + 0.0, 1.0)
-            V_inv = _invert_point_blocks(V, st)
         slots = {pair: array.copy() for pair, array in self.slots_u.items()}
         rhs = self.b_r.copy()
         compiled = kernels.available()
-        if st.n_points:
-            b_e = self.b_e * st.point_free
-            y_incidence = []
-            for sa, (points, nodes) in enumerate(st.incidences):
-                if compiled:  # Y = W V^-1 and rhs -= Y b_e, gathers and products in one pass each
-                    # Y lives only inside this call: a workspace kept by the structure saves
-                    # allocating (and page-faulting) the largest array of the iteration anew.
-                    y = st.workspace(("y", sa), self.w_incidence[sa].shape)
-                    kernels.matmul_gather_scatter(self.w_incidence[sa], V_inv, points, y, overwrite=True)
-                    y_incidence.append(y)
-                    k = y.shape[1]
-                    segment = rhs[st.set_offset[sa] : st.set_offset[sa + 1]].reshape(-1, k, 1)
-                    kernels.matmul_gather_scatter(y, b_e[:, :, None], points, segment, out_index=nodes, sign=-1.0)
-                    continue
-                y = np.matmul(self.w_incidence[sa], V_inv[points])
-                y_incidence.append(y)
-                k = y.shape[1]
-                offsets = st.node_offsets(sa, nodes)
-                rhs -= np.bincount(
-                    (offsets[:, None] + np.arange(k)).ravel(),
-                    weights=np.einsum("nkd,nd->nk", y, b_e[points]).ravel(),
-                    minlength=st.n_reduced,
-                )
-            if compiled:  # S -= Y_i W_j^T over all pairs of incidences sharing a point
-                for sa, sb, ia, ib, slot, pair in st.schur_pairs:
-                    kernels.pair_products(y_incidence[sa], self.w_incidence[sb], ia, ib, slot, slots[pair], check=False)
-            else:
-                for sa, sb, ia, ib, handle in st.schur_contributions:
-                    for start in range(0, len(ia), SCHUR_CHUNK_PAIRS):
-                        sl = slice(start, start + SCHUR_CHUNK_PAIRS)
-                        block = _product_abt(y_incidence[sa][ia[sl]], self.w_incidence[sb][ib[sl]])
-                        np.negative(block, out=block)
-                        st.add_sorted_blocks(slots, handle["contribution"], block, sl)
+        v_inverses, free_steps = [], []
+        for e, eliminated in enumerate(st.eliminated_sets):
+            V_inv, b_e = self._eliminate(e, eliminated, damping, slots, rhs, compiled)
+            v_inverses.append(V_inv)
+            free_steps.append(b_e)
         diagonal_add = np.where(free_r, d_u, 1.0)
         # Fixed coordinates: zero rows/columns (Jacobian columns were zeroed) plus a unit diagonal.
         S = st.assemble_csr(slots, diagonal_add)
         rhs = np.where(free_r, rhs, 0.0)
         factor = factorize(S, check_rank=check_rank)
         dr = factor.solve(rhs) if st.n_reduced else np.zeros(0)
-        de = np.zeros((st.n_points, st.point_dim))
-        if st.n_points:
-            t = b_e.copy()
-            for sa, (points, nodes) in enumerate(st.incidences):
-                k = st.reduced_sets[sa].tangent_dim
-                if compiled:  # t_p -= W_i^T dr_i over the incidences of p
-                    x = dr[st.set_offset[sa] : st.set_offset[sa + 1]].reshape(-1, k, 1)
-                    kernels.matmul_gather_scatter(
-                        self.w_incidence[sa], x, nodes, t.reshape(-1, st.point_dim, 1), out_index=points, sign=-1.0,
-                        transpose_a=True,
-                    )
-                    continue
-                offsets = st.node_offsets(sa, nodes)
-                x = dr[offsets[:, None] + np.arange(k)]
-                t -= scatter_add(points, np.einsum("nkd,nk->nd", self.w_incidence[sa], x), st.n_points)
-            de = np.einsum("pij,pj->pi", V_inv, t) * st.point_free
-        return dr, de, {"factor": factor, "S": S, "V_inv": V_inv if st.n_points else None}
+        de = [self._back_substitute(e, eliminated, dr, v_inverses[e], free_steps[e], compiled)
+              for e, eliminated in enumerate(st.eliminated_sets)]
+        return dr, de, {"factor": factor, "S": S, "V_inv": v_inverses}
+
+    def _eliminate(self, e, eliminated, damping, slots, rhs, compiled):
+        """Damp and invert the V blocks of eliminated set ``e``; S -= W V^-1 W^T, rhs -= W V^-1 b_e.
+
+        Returns (V^-1 blocks, b_e with fixed coordinates zeroed).
+        """
+        st = self.structure
+        V = self.V[e].copy()
+        if not eliminated.size:
+            return V, self.b_e[e].copy()
+        idx = np.arange(eliminated.dim)
+        v_diag = V[:, idx, idx]
+        free_p = eliminated.free
+        V[:, idx, idx] = np.where(free_p, v_diag * (1.0 + damping) + 0.0, 1.0)
+        V_inv = _invert_point_blocks(V, eliminated)
+        b_e = self.b_e[e] * free_p
+        w_incidence = self.w_incidence[e]
+        y_incidence = []
+        for sa, (points, nodes) in enumerate(eliminated.incidences):
+            if compiled:  # Y = W V^-1 and rhs -= Y b_e, gathers and products in one pass each
+                # Y lives only inside this call: a workspace kept by the structure saves
+                # allocating (and page-faulting) the largest array of the iteration anew.
+                y = st.workspace(("y", e, sa), w_incidence[sa].shape)
+                kernels.matmul_gather_scatter(w_incidence[sa], V_inv, points, y, overwrite=True)
+                y_incidence.append(y)
+                k = y.shape[1]
+                segment = rhs[st.set_offset[sa] : st.set_offset[sa + 1]].reshape(-1, k, 1)
+                kernels.matmul_gather_scatter(y, b_e[:, :, None], points, segment, out_index=nodes, sign=-1.0)
+                continue
+            y = np.matmul(w_incidence[sa], V_inv[points])
+            y_incidence.append(y)
+            k = y.shape[1]
+            offsets = st.node_offsets(sa, nodes)
+            rhs -= np.bincount(
+                (offsets[:, None] + np.arange(k)).ravel(),
+                weights=np.einsum("nkd,nd->nk", y, b_e[points]).ravel(),
+                minlength=st.n_reduced,
+            )
+        if compiled:  # S -= Y_i W_j^T over all pairs of incidences sharing a point
+            for sa, sb, ia, ib, slot, pair in eliminated.schur_pairs:
+                kernels.pair_products(y_incidence[sa], w_incidence[sb], ia, ib, slot, slots[pair], check=False)
+        else:
+            for sa, sb, ia, ib, handle in eliminated.schur_contributions:
+                for start in range(0, len(ia), SCHUR_CHUNK_PAIRS):
+                    sl = slice(start, start + SCHUR_CHUNK_PAIRS)
+                    block = _product_abt(y_incidence[sa][ia[sl]], w_incidence[sb][ib[sl]])
+                    np.negative(block, out=block)
+                    st.add_sorted_blocks(slots, handle["contribution"], block, sl)
+        return V_inv, b_e
+
+    def _back_substitute(self, e, eliminated, dr, V_inv, b_e, compiled):
+        """de_p = V_p^-1 (b_e,p - sum_i W_i^T dr_i) over the incidences i of block p, fixed ones 0."""
+        st = self.structure
+        if not eliminated.size:
+            return np.zeros((0, eliminated.dim))
+        t = b_e.copy()
+        for sa, (points, nodes) in enumerate(eliminated.incidences):
+            k = st.reduced_sets[sa].tangent_dim
+            if compiled:  # t_p -= W_i^T dr_i over the incidences of p
+                x = dr[st.set_offset[sa] : st.set_offset[sa + 1]].reshape(-1, k, 1)
+                kernels.matmul_gather_scatter(
+                    self.w_incidence[e][sa], x, nodes, t.reshape(-1, eliminated.dim, 1), out_index=points, sign=-1.0,
+                    transpose_a=True,
+                )
+                continue
+            offsets = st.node_offsets(sa, nodes)
+            x = dr[offsets[:, None] + np.arange(k)]
+            t -= scatter_add(points, np.einsum("nkd,nk->nd", self.w_incidence[e][sa], x), eliminated.size)
+        return np.einsum("pij,pj->pi", V_inv, t) * eliminated.free
 
 
 def _gram_into_slots(ja: np.ndarray, jb: np.ndarray, c: _Contribution, out: np.ndarray):
@@ -627,7 +718,7 @@ def _product_abt(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-def _invert_point_blocks(V, structure):
+def _invert_point_blocks(V, eliminated: EliminatedSet):
     """Inverse of every 3x3 point block; points the observations cannot determine are refused."""
     if V.shape[1] == 3:
         adjugate, det = _adjugate_3x3(V)
@@ -636,10 +727,10 @@ def _invert_point_blocks(V, structure):
     scale = np.einsum("pii->p", V) / V.shape[1]
     bad = ~(np.abs(det) > (1e-12 * np.maximum(scale, 1e-300)) ** V.shape[1])
     if np.any(bad):
-        ids = structure.eliminated.ids
+        ids = eliminated.parameter_set.ids
         names = [str(ids[i]) if ids is not None else str(i) for i in np.flatnonzero(bad)[:10]]
         raise NotSolvableError(
-            f"{int(bad.sum())} point(s) of {structure.eliminated.name!r} are not determined by their observations "
+            f"{int(bad.sum())} point(s) of {eliminated.name!r} are not determined by their observations "
             f"(fewer than two intersecting rays and no coordinate observation): {', '.join(names)}"
         )
     if V.shape[1] == 3:

@@ -4,6 +4,13 @@ Each function maps standardised residual magnitudes |v| (residual over its a pri
 for an observation with several components, the root mean square of its standardised
 components, so that both image coordinates of a point share one weight) to weights p in (0, 1].
 
+An observation with correlated components (a covariance block C, whitened by W = L^-1) is
+standardised by its whitened residual W v, whose root mean square is sqrt(v^T C^-1 v / m): its
+Mahalanobis norm over the square root of its size, which for uncorrelated components is the
+root mean square above.  The weight applies to the observation as a whole (P -> p P), so that
+the robust estimate does not depend on the order of the Cholesky factorisation and keeps the
+correlations of the components.
+
 - ``seed``: the course chapter's weight function  p = 1 / (1 + (a |v|)^b),  a > 0, b > 0.
   With the defaults a = 1/3, b = 4 an observation at 3 sigma keeps half its weight, one at
   6 sigma about 6 %, one at 1 sigma 99 %.
@@ -59,7 +66,7 @@ class RobustWeighting:
                 raise InputError(f"robust_{name}: expected a positive number, found {value!r}")
 
     def weights(self, standardized: np.ndarray) -> np.ndarray:
-        """Per-observation weights from standardised residuals (n, m)."""
+        """Per-observation weights from standardised (whitened) residuals (n, m)."""
         magnitude = np.sqrt(np.mean(np.asarray(standardized) ** 2, axis=1))
         if self.kind == "seed":
             return seed_weight(magnitude, self.a, self.b)

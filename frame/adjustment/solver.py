@@ -108,16 +108,19 @@ class _InvalidStep(Exception):
     """The damped reduced system could not be factorised (treated as a rejected step)."""
 
 
-def _apply_step(problem: Problem, structure: NormalEquationStructure, dr: np.ndarray, de: np.ndarray):
-    """New ambient values of every set after the step (the problem itself is not modified)."""
+def _apply_step(problem: Problem, structure: NormalEquationStructure, dr: np.ndarray, de: list):
+    """New ambient values of every set after the step (the problem itself is not modified).
+
+    ``de``: the step of every eliminated set, in the order of ``structure.eliminated_sets``.
+    """
     new_values = {}
     for s_index, pset in enumerate(structure.reduced_sets):
         a, b = structure.set_offset[s_index], structure.set_offset[s_index + 1]
         delta = dr[a:b].reshape(len(pset), pset.tangent_dim)
         new_values[pset.name] = pset.manifold.plus(pset.values, delta)
-    if structure.eliminated is not None:
-        pset = structure.eliminated
-        new_values[pset.name] = pset.manifold.plus(pset.values, de)
+    for eliminated, step in zip(structure.eliminated_sets, de):
+        pset = eliminated.parameter_set
+        new_values[pset.name] = pset.manifold.plus(pset.values, step)
     return new_values
 
 
@@ -134,7 +137,7 @@ def _predicted_decrease(structure, lin: Linearization, dr, de):
             index = group.indices[position]
             if compiled:  # J_i dx_i with the gather of the step in one pass
                 if pset.eliminate:
-                    step = de
+                    step = de[structure.eliminated_index[name]]
                 else:
                     s = structure.set_index[name]
                     step = dr[structure.set_offset[s] : structure.set_offset[s + 1]]
@@ -142,7 +145,7 @@ def _predicted_decrease(structure, lin: Linearization, dr, de):
                 kernels.matmul_gather_scatter(lin.jacobians[g][position], step, index, jdx.reshape(len(r), -1, 1))
                 continue
             if pset.eliminate:
-                step = de[index]
+                step = de[structure.eliminated_index[name]][index]
             else:
                 s = structure.set_index[name]
                 offsets = structure.node_offsets(s, index)
@@ -153,12 +156,17 @@ def _predicted_decrease(structure, lin: Linearization, dr, de):
 
 
 def robust_weights(problem: Problem, lin: Linearization, robust: RobustWeighting):
-    """Per-group weights (None for groups that are not robust) from standardised residuals."""
+    """Per-group weights (None for groups that are not robust) from standardised residuals.
+
+    One weight per observation, from its whitened residual W (f(x) - l)
+    (:meth:`ResidualGroup.standardized`): for correlated components the observation as a whole
+    is down-weighted, on its Mahalanobis norm (:mod:`frame.adjustment.robust`).
+    """
     if robust.kind == "none":
         return None
     out = []
     for group, raw in zip(problem.residual_groups, lin.raw_residuals):
-        out.append(robust.weights(raw / group.sigma) if group.robust else None)
+        out.append(robust.weights(group.standardized(raw)) if group.robust else None)
     return out
 
 

@@ -90,11 +90,19 @@ def fix_some_coordinates(problem):
     return problem
 
 
+def eliminated_offsets(structure):
+    """First dense column of every eliminated set (after the reduced unknowns, in structure order), and the total."""
+    offsets = [structure.n_reduced]
+    for e in structure.eliminated_sets:
+        offsets.append(offsets[-1] + e.size * e.dim)
+    return offsets
+
+
 def column_layout(structure):
     """For every group and input, the dense column of each observation's tangent coordinates."""
     st = structure
     problem = st.problem
-    n_r = st.n_reduced
+    offsets = eliminated_offsets(st)
     layout = []
     for group in problem.residual_groups:
         columns = []
@@ -102,7 +110,7 @@ def column_layout(structure):
             pset = problem.parameter_sets[name]
             k = pset.tangent_dim
             if pset.eliminate:
-                columns.append(n_r + index[:, None] * k + np.arange(k))
+                columns.append(offsets[st.eliminated_index[name]] + index[:, None] * k + np.arange(k))
             else:
                 s = st.set_index[name]
                 columns.append(st.set_offset[s] + index[:, None] * k + np.arange(k))
@@ -116,12 +124,14 @@ def dense_system(structure, lin):
     Returns
     -------
     SimpleNamespace
-        ``J`` (rows, n_r + 3 n_p), ``r`` (rows,), ``free`` (columns,) bool, ``n_r``,
-        ``group_rows`` list of slices, ``N = J^T J``, ``b = -J^T r``.
+        ``J`` (rows, n_r + columns of every eliminated set), ``r`` (rows,), ``free`` (columns,)
+        bool, ``n_r``, ``eliminated_offsets`` (first column of each eliminated set, then the
+        total), ``group_rows`` list of slices, ``N = J^T J``, ``b = -J^T r``.
     """
     st = structure
     problem = st.problem
-    n_columns = st.n_reduced + st.n_points * st.point_dim
+    offsets = eliminated_offsets(st)
+    n_columns = offsets[-1]
     blocks, residuals, group_rows, start = [], [], [], 0
     for g, (group, columns) in enumerate(zip(problem.residual_groups, column_layout(st))):
         n, m = lin.residuals[g].shape
@@ -136,8 +146,9 @@ def dense_system(structure, lin):
         start += n * m
     J = np.vstack(blocks)
     r = np.concatenate(residuals)
-    free = np.concatenate([st.reduced_free, st.point_free.ravel()])
-    return SimpleNamespace(J=J, r=r, free=free, n_r=st.n_reduced, group_rows=group_rows, N=J.T @ J, b=-J.T @ r)
+    free = np.concatenate([st.reduced_free, *(e.free.ravel() for e in st.eliminated_sets)])
+    return SimpleNamespace(J=J, r=r, free=free, n_r=st.n_reduced, eliminated_offsets=offsets, group_rows=group_rows,
+                           N=J.T @ J, b=-J.T @ r)
 
 
 def dense_damped_step(dense, damping):

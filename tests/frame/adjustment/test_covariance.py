@@ -34,17 +34,18 @@ def test_cofactors_and_redundancy_numbers_equal_the_dense_inverse(case, path, sm
     ref = dense.system(structure, lin)
     q_dense = dense.inverse(ref)
     q = cofactors(structure, lin, "scipy")
-    n_r, d = structure.n_reduced, structure.point_dim
+    (points_set,) = structure.eliminated_sets
+    n_r, d = structure.n_reduced, points_set.dim
     scale = np.abs(q_dense).max()
     np.testing.assert_allclose(q.reduced, q_dense[:n_r, :n_r], rtol=0, atol=1e-9 * scale)
-    point_cols = n_r + np.arange(structure.n_points)[:, None] * d + np.arange(d)
+    point_cols = n_r + np.arange(points_set.size)[:, None] * d + np.arange(d)
     expected_pp = q_dense[point_cols[:, :, None], point_cols[:, None, :]]
     np.testing.assert_allclose(q.points, expected_pp, rtol=0, atol=1e-9 * scale)
-    for sa, (points, nodes) in enumerate(structure.incidences):
+    for sa, (points, nodes) in enumerate(points_set.incidences):
         k = structure.reduced_sets[sa].tangent_dim
         rows = structure.node_offsets(sa, nodes)[:, None] + np.arange(k)
         expected = q_dense[rows[:, :, None], point_cols[points][:, None, :]]
-        np.testing.assert_allclose(q.cross_incidence[sa], expected, rtol=0, atol=1e-9 * scale)
+        np.testing.assert_allclose(q.cross_incidence[0][sa], expected, rtol=0, atol=1e-9 * scale)
 
     projected = np.einsum("ij,jk,ik->i", ref.J, q_dense, ref.J)
     for g, group in enumerate(problem.residual_groups):
@@ -146,16 +147,17 @@ def test_a_recycled_reduced_system_equals_a_fresh_one(small_bundle, dense):
     problem = dense.fix_some_coordinates(small_bundle.problem)
     structure = NormalEquationStructure(problem)
     old = ReducedSystem(structure, Linearization(structure))
-    w_before = old.w_incidence[structure.set_index["eo"]]
+    w_before = old.w_incidence[0][structure.set_index["eo"]]
     problem.parameter_sets["points"].values = problem.parameter_sets["points"].values + 0.3
     lin = Linearization(structure)
     fresh = ReducedSystem(structure, lin)
     recycled = ReducedSystem(structure, lin, recycle=old)
-    assert recycled.w_incidence[structure.set_index["eo"]] is w_before
-    for a, b in zip([recycled.V, recycled.b_e, recycled.b_r, *recycled.w_incidence],
-                    [fresh.V, fresh.b_e, fresh.b_r, *fresh.w_incidence]):
+    assert recycled.w_incidence[0][structure.set_index["eo"]] is w_before
+    for a, b in zip([*recycled.V, *recycled.b_e, recycled.b_r, *recycled.w_incidence[0]],
+                    [*fresh.V, *fresh.b_e, fresh.b_r, *fresh.w_incidence[0]]):
         np.testing.assert_array_equal(a, b)
     solver = lambda m, check_rank=False: factorize(m, backend="scipy")  # noqa: E731
-    for a, b in zip(recycled.solve(1e-3, solver)[:2], fresh.solve(1e-3, solver)[:2]):
+    (dr_a, (de_a,), _), (dr_b, (de_b,), _) = recycled.solve(1e-3, solver), fresh.solve(1e-3, solver)
+    for a, b in ((dr_a, dr_b), (de_a, de_b)):
         np.testing.assert_array_equal(a, b)
     assert old.w_incidence is None  # handed over

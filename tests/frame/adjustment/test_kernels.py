@@ -78,7 +78,7 @@ def test_compiled_and_numpy_paths_agree(monkeypatch):
             captured.append(matrix.toarray())
             return factorize(matrix, backend="scipy")
 
-        dr, de, _ = ReducedSystem(structure, lin).solve(1e-3, factor)
+        dr, (de,), _ = ReducedSystem(structure, lin).solve(1e-3, factor)
         return captured[0], dr, de
 
     compiled = run()

@@ -96,7 +96,7 @@ def test_reduced_matrix_and_step_equal_the_dense_normal_equations(case, damping,
     np.testing.assert_allclose(S, S.T, rtol=0, atol=1e-13 * scale)
 
     # The step equals the dense solution; fixed increments are exactly zero.
-    step = np.concatenate([dr, de.ravel()])
+    step = np.concatenate([dr, *(d.ravel() for d in de)])
     np.testing.assert_allclose(step, x_dense, rtol=0, atol=1e-9 * np.abs(x_dense).max())
     assert np.all(step[~ref.free] == 0.0)
 
@@ -112,7 +112,7 @@ def test_the_cases_exercise_the_couplings_they_are_meant_to(small_bundle, dense)
     assert np.abs(S[interior, eo]).max() > 0
     camera_a, camera_b = slice(interior.start, interior.start + 3), slice(interior.start + 3, interior.stop)
     assert np.abs(S[camera_a, camera_b]).max() > 0  # only through points seen by both cameras
-    pairs = {(sa, sb) for sa, sb, *_ in structure.schur_contributions}
+    pairs = {(sa, sb) for sa, sb, *_ in structure.eliminated_sets[0].schur_contributions}
     assert {(s_int, s_int), (min(s_int, s_eo), max(s_int, s_eo)), (s_eo, s_eo)} <= pairs
 
 
@@ -129,7 +129,7 @@ def test_the_structure_is_reused_at_new_parameter_values(small_bundle, dense):
     ref = dense.system(structure, lin)
     x_dense, _ = dense.damped_step(ref, 0.0)
     dr, de, _ = _solve_capturing(ReducedSystem(structure, lin), 0.0)
-    step = np.concatenate([dr, de.ravel()])
+    step = np.concatenate([dr, *(d.ravel() for d in de)])
     np.testing.assert_allclose(step, x_dense, rtol=0, atol=1e-9 * np.abs(x_dense).max())
 
 

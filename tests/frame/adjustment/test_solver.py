@@ -108,7 +108,7 @@ def test_the_solution_is_a_stationary_point_of_the_cost(simulated):
     solve(problem, SolverOptions(function_tolerance=1e-12), structure)
     lin = Linearization(structure)
     q = cofactors(structure, lin)
-    dr, de, _ = ReducedSystem(structure, lin).solve(0.0, lambda m, check_rank=False: factorize(m))
+    dr, (de,), _ = ReducedSystem(structure, lin).solve(0.0, lambda m, check_rank=False: factorize(m))
     free = structure.reduced_free
     sigma_r = np.sqrt(np.diag(q.reduced))[free]
     assert np.max(np.abs(dr[free]) / sigma_r) < 1e-4
