@@ -183,6 +183,11 @@ class FrameBlock:
     ``computation_frame`` links that frame to the user's CRS when ``crs`` is not ``"local"``:
     any object with ``from_frame(xyz)`` (points back to the user's CRS) that the readers and
     writers of the project folder use; the adjustment itself never looks at it.
+
+    ``satellite`` holds the satellite images of the block (a
+    ``pushbroom.satellite.block.SatelliteImages``: sensors, images with their models, their
+    image points), or None.  A block of satellite images only has no cameras, images or
+    observations of its own; any other block needs at least one camera.
     """
 
     name: str
@@ -198,3 +203,10 @@ class FrameBlock:
     #: (map-projection easting/northing with heights, computed as if Cartesian): only the latter
     #: gets the earth curvature and refraction corrections of the cameras that ask for them.
     object_space: str = "cartesian"
+    # pushbroom.satellite.block.SatelliteImages (frame never imports pushbroom: a string annotation)
+    satellite: SatelliteImages | None = None  # noqa: F821
+
+    def __post_init__(self):
+        if not self.cameras and self.satellite is None:
+            raise InputError(f"FrameBlock {self.name!r}: expected at least one camera, found none (a block without "
+                             "frame cameras is accepted only with satellite images)")

@@ -26,6 +26,9 @@ def _adjust(project: Path, out: Path, echo_report: bool) -> int:
     from .project import read_project, write_files_atomically
 
     block = read_project(project)
+    if block.satellite is not None:  # the reader delivers them; their adjustment is not part of adjust yet
+        raise InputError(f"{project}: satellite blocks are read but not yet adjusted ({len(block.satellite.images)} "
+                         "satellite image(s) in satellite_images.csv)")
     options = BundleOptions.from_settings(block.settings)
     options.solver.progress = True
     if isinstance(block, LinescanBlock):

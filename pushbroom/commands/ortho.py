@@ -54,7 +54,7 @@ def sensor_from_project(folder, image_id: str, eo: str = "auto", rows=None):
     from ..linescan.block import LinescanBlock
     from ..project import read_project
     from ..project.csv_table import read_csv
-    from ..project.reader import EO_COLUMNS, IMAGES_OPTIONAL
+    from ..project.schema import EO_COLUMNS, EO_SIGMA_COLUMNS
 
     folder = Path(folder)
     if eo not in ("auto", "adjusted", "input"):
@@ -75,7 +75,7 @@ def sensor_from_project(folder, image_id: str, eo: str = "auto", rows=None):
         raise InputError(f"--eo adjusted: {adjusted} does not exist; run `pushbroom adjust {folder}` first")
     frame = in_computation_frame(block)
     if eo != "input" and adjusted.exists():
-        table = read_csv(adjusted, required=("image",) + EO_COLUMNS, optional=("camera",) + IMAGES_OPTIONAL)
+        table = read_csv(adjusted, required=("image",) + EO_COLUMNS, optional=("camera",) + EO_SIGMA_COLUMNS)
         rows = np.flatnonzero(table.text("image") == image_id)
         if rows.size == 0:
             raise ProjectFormatError(f"image {image_id!r} is not in the adjusted results", path=adjusted, column="image")

@@ -108,3 +108,4 @@ class LinescanBlock:
     default_image_sigma_px: float = 0.5
     frame: FrameBlock | None = None
     computation_frame: object = None
+    satellite: SatelliteImages | None = None  # noqa: F821 - pushbroom.satellite.block.SatelliteImages, or None

@@ -24,7 +24,7 @@ import numpy as np
 
 from frame.errors import ProjectFormatError
 
-__all__ = ["CsvTable", "read_csv"]
+__all__ = ["CsvTable", "read_csv", "check_header"]
 
 _CHUNK = 4096
 _COMMENT_OR_BLANK = re.compile(r"^[ \t\f\v]*(?:#[^\n]*)?$", re.MULTILINE)
@@ -86,8 +86,9 @@ class CsvTable:
         """Column ``name`` as finite floats, shape (n,).
 
         Empty cells become ``nan`` when ``allow_empty`` (the sigma convention's "free") and are
-        refused otherwise.  Text that is not a number, ``nan``, ``inf`` and numbers written with
-        ``_`` digit separators are refused, naming the first offending cell.
+        refused otherwise.  Text that is not a number, ``nan``, ``inf``, numbers written with
+        ``_`` digit separators and digits other than ASCII (full-width ``１２``, Arabic-Indic ...)
+        are refused, naming the first offending cell.
         """
         texts = self.columns[name]
         empty = texts == ""
@@ -102,12 +103,22 @@ class CsvTable:
         if underscore.size:
             row = filled[underscore[0]]
             raise self.error(f"expected a number, found {str(texts[row])!r}", row, name)
-        values[filled] = self._to_float(cells, filled, name)
+        values[filled] = self._to_float(self._ascii(cells, filled, name), filled, name)
         bad = np.flatnonzero(~np.isfinite(values[filled]))
         if bad.size:
             row = filled[bad[0]]
             raise self.error(f"expected a finite number, found {str(texts[row])!r}", row, name)
         return values
+
+    def _ascii(self, cells: np.ndarray, rows: np.ndarray, name: str) -> np.ndarray:
+        """``cells`` as ASCII bytes; a cell with any other character (full-width or Arabic-Indic
+        digits, which numpy would read as numbers) is refused: numbers are ASCII decimals."""
+        try:
+            return cells.astype(np.bytes_)
+        except UnicodeEncodeError:
+            row = rows[next(k for k, cell in enumerate(cells.tolist()) if not cell.isascii())]
+            raise self.error(f"expected a number in ASCII digits, found {str(self.columns[name][row])!r}",
+                             row, name) from None
 
     def _to_float(self, cells: np.ndarray, rows: np.ndarray, name: str) -> np.ndarray:
         """Convert ``cells`` at once; on failure find the first cell numpy cannot convert."""
@@ -127,7 +138,7 @@ class CsvTable:
                     np.array([cell]).astype(np.float64)
                 except ValueError:
                     row = rows[start + k]
-                    raise self.error(f"expected a number, found {str(cell)!r}", row, name) from None
+                    raise self.error(f"expected a number, found {self.cell(name, row)!r}", row, name) from None
         raise AssertionError("unreachable: a conversion failed but no cell fails alone")
 
     def check_unique(self, *names: str, what: str) -> None:
@@ -185,7 +196,7 @@ def read_csv(path, *, required, optional=()) -> CsvTable:
     rows = _parse_rows(path, numbers, lines)
     header = tuple(name.strip() for name in rows[0])
     header_line = int(numbers[0])
-    _check_header(path, header_line, header, tuple(required), tuple(optional))
+    check_header(path, header_line, header, tuple(required), tuple(optional))
     body = rows[1:]
     _check_field_counts(path, numbers[1:], body, header)
     columns = _columns(header, body)
@@ -271,7 +282,7 @@ def _raise_multiline_record(path: Path, numbers: list, lines: list):
     )
 
 
-def _check_header(path: Path, line: int, header: tuple, required: tuple, optional: tuple):
+def check_header(path: Path, line: int, header: tuple, required: tuple, optional: tuple):
     """Refuse empty, repeated, unknown and missing column names."""
     found = ",".join(header)
     allowed = required + optional

@@ -26,19 +26,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from frame.errors import ProjectFormatError
-
 from ..geodesy.attitude import CAMERA_AXES_IN_BODY_ALONG_TRACK, map_from_local_enu_rotation, navigation_to_map_opk
 from ..geodesy.block_frame import ecef_of_rows
 from ..geodesy.crs import ComputationFrame, parse_crs
-from .csv_table import _check_header, read_csv
+from .schema import OPK_COLUMNS, PROJECT
+from .validation import KeyPath
 
-__all__ = ["NavigationMounting", "NAVIGATION_KEYS", "read_navigation", "read_eo_csv", "read_attitudes"]
-
-NAVIGATION_KEYS = ("boresight", "body_from_camera")
-OPK_COLUMNS = ("omega", "phi", "kappa")
-NAV_COLUMNS = ("roll", "pitch", "heading")
-POSITION_COLUMNS = ("x", "y", "z")
+__all__ = ["NavigationMounting", "read_navigation", "read_attitudes"]
 
 
 @dataclass(frozen=True)
@@ -49,77 +43,38 @@ class NavigationMounting:
     body_from_camera: np.ndarray = field(default_factory=lambda: CAMERA_AXES_IN_BODY_ALONG_TRACK.copy())
 
 
-def read_navigation(config: dict, path) -> NavigationMounting:
-    """Validate the optional ``[navigation]`` table of ``project.toml``."""
-    from . import reader as fr
-
-    table = fr._table(config, "navigation", "", path)
-    fr._check_keys(table, NAVIGATION_KEYS, "navigation", path)
-    boresight = np.zeros(3)
-    if "boresight" in table:
-        value = table["boresight"]
-        if not isinstance(value, list) or len(value) != 3:
-            raise ProjectFormatError(f"expected an array of 3 angles (deg, about body x, y, z), found "
-                                     f"{fr._describe(value)}", path=path, column="navigation.boresight")
-        boresight = np.radians([fr._number(v, f"navigation.boresight[{i}]", path) for i, v in enumerate(value)])
+def read_navigation(config: dict, at: KeyPath) -> NavigationMounting:
+    """Validate the optional ``[navigation]`` table of ``project.toml`` (``at``: its top level)."""
+    values = PROJECT.get(config, "navigation", at)
+    boresight = np.radians(values["boresight"])
     axes = CAMERA_AXES_IN_BODY_ALONG_TRACK.copy()
-    if "body_from_camera" in table:
-        value = table["body_from_camera"]
-        keypath = "navigation.body_from_camera"
-        if not isinstance(value, list) or len(value) != 3 or not all(isinstance(r, list) and len(r) == 3
-                                                                     for r in value):
-            raise ProjectFormatError(f"expected a 3 x 3 matrix (an array of 3 rows of 3 numbers), found "
-                                     f"{fr._describe(value)}", path=path, column=keypath)
-        axes = np.array([[fr._number(v, f"{keypath}[{i}][{j}]", path) for j, v in enumerate(row)]
-                         for i, row in enumerate(value)])
+    if values["body_from_camera"] is not None:
+        axes = np.array(values["body_from_camera"])
         if not np.allclose(axes @ axes.T, np.eye(3), atol=1e-6) or np.linalg.det(axes) < 0:
-            raise ProjectFormatError(f"expected a rotation matrix (orthonormal, determinant +1; columns: the "
-                                     f"camera axes in body coordinates), found {axes.tolist()} with determinant "
-                                     f"{np.linalg.det(axes):.6g}", path=path, column=keypath)
+            raise at.key("navigation").key("body_from_camera").error(
+                f"expected a rotation matrix (orthonormal, determinant +1; columns: the camera axes in body "
+                f"coordinates), found {axes.tolist()} with determinant {np.linalg.det(axes):.6g}")
     return NavigationMounting(boresight, axes)
 
 
-def read_eo_csv(path, key_columns: tuple):
-    """Read a file of positions and attitudes, accepting omega-phi-kappa or roll-pitch-heading.
-
-    Returns the :class:`CsvTable` and the attitude column names it uses (``OPK_COLUMNS`` or
-    ``NAV_COLUMNS``).  The header is checked exactly as for a file with one fixed set of columns;
-    a file with both sets is refused.
-    """
-    position_sigmas = tuple(f"sigma_{c}" for c in POSITION_COLUMNS)
-    sets = {names: tuple(f"sigma_{c}" for c in names) for names in (OPK_COLUMNS, NAV_COLUMNS)}
-    everything = position_sigmas + sum((k + v for k, v in sets.items()), ())
-    table = read_csv(path, required=key_columns + POSITION_COLUMNS, optional=everything)
-    present = [names for names, sigmas in sets.items() if any(c in table.header for c in names + sigmas)]
-    if len(present) == 2:
-        first = next(c for c in table.header if c in NAV_COLUMNS + sets[NAV_COLUMNS])
-        raise table.error(f"expected the attitude as omega,phi,kappa or as roll,pitch,heading (navigation angles), "
-                          f"found both ({','.join(table.header)})", None, first)
-    names = present[0] if present else OPK_COLUMNS
-    _check_header(table.path, table.header_line, table.header, key_columns + POSITION_COLUMNS + names,
-                  position_sigmas + sets[names])
-    return table, names
-
-
-def read_attitudes(table, names, sigma_column, *, crs: str, positions, ids, mounting: NavigationMounting,
+def read_attitudes(table, schema, names, *, crs: str, positions, ids, mounting: NavigationMounting,
                    folder=None):
     """omega, phi, kappa (n, 3) and their sigmas (n, 3) in radians, relative to the map axes.
 
     Parameters
     ----------
     table : CsvTable
+    schema : CsvSchema
+        The file's declaration (:mod:`.schema`): how its angle and sigma columns are read.
     names : tuple
-        The attitude columns of the file (from :func:`read_eo_csv`).
-    sigma_column : callable(table, name) -> ndarray
-        The reader's sigma-column parser (empty nan, 0 fixed, > 0 weighted, negative refused).
+        The attitude columns of the file (``schema.alternative(table)``).
     crs : str
         The project crs; ``positions`` (n, 3) are in it (for the meridian convergence and the
         local vertical at each camera).
     """
     n = len(table)
-    angles = np.radians(np.column_stack([table.numbers(c) for c in names]).reshape(n, 3))
-    sigma = np.radians(np.column_stack([sigma_column(table, f"sigma_{c}") if table.has(f"sigma_{c}")
-                                        else np.full(n, np.nan) for c in names]).reshape(n, 3))
+    angles = np.radians(np.column_stack([schema.values(table, c) for c in names]).reshape(n, 3))
+    sigma = np.radians(np.column_stack([schema.values(table, f"sigma_{c}") for c in names]).reshape(n, 3))
     if names == OPK_COLUMNS:
         return angles, sigma
     parsed = parse_crs(crs)

@@ -145,9 +145,9 @@ def read_trajectory_samples(path, strip=None, order=3, frame=None):
 
     from ...linescan.interpolation import SampledTrajectory
     from ...project.csv_table import read_csv
-    from ...project.reader import EO_COLUMNS
+    from ...project.schema import EO_COLUMNS, EO_SIGMA_COLUMNS
 
-    optional = ("strip",) + tuple(f"sigma_{c}" for c in EO_COLUMNS)
+    optional = ("strip",) + EO_SIGMA_COLUMNS
     table = read_csv(path, required=("time",) + EO_COLUMNS, optional=optional)
     rows = np.arange(len(table))
     if strip is not None:

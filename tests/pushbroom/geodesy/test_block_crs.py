@@ -101,7 +101,7 @@ def test_coordinates_outside_the_projection_are_named(local_block, tmp_path):
     _map_copy(local_block, tmp_path / "map", "EPSG:32632")
     path = tmp_path / "map" / "ground_points.csv"
     header, rows = _read(path)
-    rows[2][header.index("y")] = "1e12"
+    rows[2][header.index("y")] = "5e7"  # inside the range of coordinates (1e8 m), outside the UTM zone
     _write(path, header, rows)
     from frame.errors import ProjectFormatError
     with pytest.raises(ProjectFormatError, match="outside the domain") as info:

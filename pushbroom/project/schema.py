@@ -1,0 +1,406 @@
+"""The schema of every input: ``project.toml``, the project CSV files and the sensor model files.
+
+One declaration per key and per column: its type, range, default, choices, and so the key path
+or column that a refusal names.  The readers (:mod:`.reader` and its plugins :mod:`.frame_reader`,
+:mod:`.linescan_reader`, :mod:`.satellite_reader`, and :mod:`pushbroom.georef.model_file`) read
+their values through these declarations and add only what needs context (a list of names that
+depends on the self-calibration set, an image point inside its image).  The building blocks are
+in :mod:`.validation`; the ranges are documented in docs/project-format.md ("Ranges").
+
+Ranges, and why (a real project never comes near them; a value beyond is a unit or column
+error, or would overflow the arithmetic):
+
+- coordinates in metres (Cartesian, projected, geocentric; heights): |v| <= 1e8 (100,000 km,
+  more than twice the radius of the geostationary orbit);
+- longitudes -180 .. 360 and latitudes -90 .. 90 degrees in a geographic CRS;
+- angles |v| <= 3600 degrees (ten turns: room for unwrapped headings);
+- times |t| <= 1e10 s (GPS or Unix seconds run to about 2e9);
+- pixel coordinates |v| <= 1e9 px, focal-plane lengths |v| <= 1e5 mm;
+- sigmas: 0 (fixed) or 1e-30 .. 1e6 in their unit, so that weights 1/sigma^2 stay below 1e60;
+- image sizes 1 .. 10^6 px (width, height, detectors), rows of a line image 1 .. 10^9;
+- polynomial degrees and Lagrange orders <= 20, self-calibration degrees <= 10 (880
+  parameters for ``fourier``), ``max_iterations`` <= 10^6.
+"""
+
+from __future__ import annotations
+
+from frame.self_calibration import SET_NAMES
+
+from ..linescan.calibration import LINE_PARAMETERS, LINE_UNITS
+from .validation import (
+    REQUIRED,
+    Array,
+    Boolean,
+    Choice,
+    ChoiceCells,
+    Column,
+    CountCells,
+    CsvSchema,
+    IdCells,
+    Integer,
+    Key,
+    Names,
+    Number,
+    NumberCells,
+    ParameterTable,
+    Range,
+    SigmaCells,
+    String,
+    Table,
+    TableArray,
+)
+
+__all__ = [
+    # ranges
+    "COORDINATE_M", "LONGITUDE_DEG", "LATITUDE_DEG", "ANGLE_DEG", "TIME_S", "PIXEL_PX", "FOCAL_PLANE_MM",
+    "LENGTH_MM", "SIGMA_MINIMUM", "SIGMA_MAXIMUM", "sigma_range", "IMAGE_SIZE", "ROWS_MAXIMUM", "DEGREE_MAXIMUM",
+    "SELF_CALIBRATION_DEGREE_MAXIMUM", "coordinate_cells",
+    # project.toml
+    "FORMAT_VERSION", "PROJECT", "DEFAULTS", "ADJUSTMENT", "NAVIGATION", "CAMERA", "SENSOR_TYPES", "SENSOR_KIND",
+    "LINESCAN_SENSOR", "LINE", "TRAJECTORY", "RPC_SENSOR", "SATELLITE_SENSOR", "RPC_CORRECTIONS",
+    "SATELLITE_CORRECTIONS", "ROBUST_CHOICES", "OBJECT_SPACES", "TRAJECTORY_MODELS", "FRAME_FREE", "SENSOR_FREE",
+    "LINE_FREE", "DEFAULT_IMAGE_SIGMA_PX", "SIGMA_PX", "SIGMA_MM", "SELF_CALIBRATION_VALUE", "SELF_CALIBRATION_SIGMA",
+    "SENSOR_KIND_KEYS",
+    # CSV files
+    "EO_COLUMNS", "EO_SIGMA_COLUMNS", "OPK_COLUMNS", "NAV_COLUMNS", "IMAGES", "GROUND_POINTS", "IMAGE_POINTS", "STRIPS", "TRAJECTORY_CSV",
+    "LINE_TIMES", "SATELLITE_IMAGES", "ROLES",
+    # sensor model files
+    "MODEL_TYPE_KEY", "FRAME_MODEL", "LINESCAN_MODEL", "RPC_MODEL", "EMPIRICAL_MODEL", "EMPIRICAL_COEFFICIENTS",
+    "SATELLITE_MODEL",
+]
+
+FORMAT_VERSION = 1
+
+# ---------------------------------------------------------------------------------------------
+# ranges
+
+COORDINATE_M = Range(-1e8, 1e8, "m")
+LONGITUDE_DEG = Range(-180.0, 360.0, "deg")
+LATITUDE_DEG = Range(-90.0, 90.0, "deg")
+ANGLE_DEG = Range(-3600.0, 3600.0, "deg")
+TIME_S = Range(-1e10, 1e10, "s")
+PIXEL_PX = Range(-1e9, 1e9, "px")
+FOCAL_PLANE_MM = Range(-1e5, 1e5, "mm")
+#: Focal length and pixel size: positive focal-plane lengths.
+LENGTH_MM = Range(maximum=1e5, unit="mm", positive=True)
+LINE_PERIOD_S = Range(maximum=3600.0, unit="s", positive=True)
+INTERVAL_S = Range(maximum=1e6, unit="s", positive=True)
+#: Factors of the robust weight functions and the critical value of the w-test.
+FACTOR = Range(maximum=1e6, positive=True)
+TOLERANCE = Range(maximum=1.0, positive=True)
+#: Self-calibration values (conventional units of the set) and line calibrations (file units).
+CALIBRATION = Range(-1e6, 1e6)
+#: Elements of a rotation matrix (checked orthonormal afterwards).
+MATRIX_ELEMENT = Range(-2.0, 2.0)
+#: Coefficients of normalised empirical equations; normalisation scales.
+COEFFICIENT = Range(-1e15, 1e15)
+SCALE = Range(1e-12, 1e9, positive=True)
+SIGMA_MINIMUM, SIGMA_MAXIMUM = 1e-30, 1e6
+
+
+def sigma_range(unit: str = "", *, fixed: bool = True) -> Range:
+    """Sigmas in ``unit``: 0 (fixed, when ``fixed``) or SIGMA_MINIMUM .. SIGMA_MAXIMUM."""
+    return Range(SIGMA_MINIMUM, SIGMA_MAXIMUM, unit, positive=True, zero=fixed)
+
+
+IMAGE_SIZE = Integer(1, 10 ** 6, "px")
+ROWS_MAXIMUM = 10 ** 9
+DEGREE_MAXIMUM = 20
+SELF_CALIBRATION_DEGREE_MAXIMUM = 10
+
+
+def coordinate_cells(crs) -> tuple:
+    """The cells of the ``x, y, z`` columns in the project CRS (a parsed ``pyproj.CRS`` or None).
+
+    A geographic CRS (or a compound one with a geographic horizontal part) gives longitude,
+    latitude and height; every other one metres.
+    """
+    horizontal = None if crs is None else (crs.sub_crs_list[0] if crs.is_compound else crs)
+    if horizontal is not None and horizontal.is_geographic:
+        return NumberCells(LONGITUDE_DEG), NumberCells(LATITUDE_DEG), NumberCells(COORDINATE_M)
+    return (NumberCells(COORDINATE_M),) * 3
+
+
+# ---------------------------------------------------------------------------------------------
+# project.toml
+
+DEFAULT_IMAGE_SIGMA_PX = 0.5
+ROBUST_CHOICES = ("none", "huber", "seed")
+OBJECT_SPACES = ("cartesian", "map_projection")
+TRAJECTORY_MODELS = ("polynomial", "gnss_imu", "orientation_fixes")
+SENSOR_TYPES = ("linescan", "rpc", "satellite")
+#: The reader plugin of each [[sensors]] type.
+SENSOR_KIND = {"linescan": "linescan", "rpc": "satellite", "satellite": "satellite"}
+RPC_CORRECTIONS = ("shift", "shift_drift", "affine")
+SATELLITE_CORRECTIONS = ("attitude", "attitude_rate", "attitude_position")
+#: Interior parameters a frame camera's ``free`` may name (with a set: also its parameters).
+FRAME_FREE = ("focal_length", "principal_point")
+#: Names of a line sensor's ``free`` list: its focal length, every line parameter, or all.
+SENSOR_FREE = ("focal_length", "calibration") + LINE_PARAMETERS
+LINE_FREE = ("calibration",) + LINE_PARAMETERS
+
+SIGMA_PX = Number(sigma_range("px", fixed=False))
+SIGMA_MM = Number(sigma_range("mm"))
+#: Values and sigmas of a camera's self-calibration set (conventional units of the set).
+SELF_CALIBRATION_VALUE = Number(CALIBRATION)
+SELF_CALIBRATION_SIGMA = Number(sigma_range(), noun="sigma")
+_LINE_UNITS = ", ".join(f"{n} ({u})" for n, u in zip(LINE_PARAMETERS, LINE_UNITS))
+_LINE_WHAT = "line calibration parameter {name}"
+
+DEFAULTS = Table((
+    Key("image_sigma", SIGMA_PX, DEFAULT_IMAGE_SIGMA_PX),
+))
+
+#: ``[adjustment]``: an absent key keeps the default of :class:`frame.block.AdjustmentSettings`.
+ADJUSTMENT = Table((
+    Key("max_iterations", Integer(1, 10 ** 6)),
+    Key("robust", Choice(ROBUST_CHOICES)),
+    Key("robust_a", Number(FACTOR)),
+    Key("robust_b", Number(FACTOR)),
+    Key("huber_k", Number(FACTOR)),
+    Key("snooping", Boolean()),
+    Key("snooping_critical", Number(FACTOR)),
+    Key("snooping_max_removed", Integer(0, 10 ** 9)),
+    Key("tolerance", Number(TOLERANCE)),
+    Key("object_space", Choice(OBJECT_SPACES), "cartesian"),
+))
+
+NAVIGATION = Table((
+    Key("boresight", Array(Number(ANGLE_DEG), 3, "an array of 3 angles (deg, about body x, y, z)"), [0.0, 0.0, 0.0]),
+    Key("body_from_camera", Array(Array(Number(MATRIX_ELEMENT), 3), 3,
+                                  "a 3 x 3 matrix (an array of 3 rows of 3 numbers)")),
+))
+
+#: ``[[cameras]]``: keys with spec None depend on the self-calibration set (read by the frame reader).
+CAMERA = Table((
+    Key("id", String("camera id"), REQUIRED, "a string"),
+    Key("type", None, REQUIRED, '"frame"'),
+    Key("focal_length", Number(LENGTH_MM), REQUIRED),
+    Key("pixel_size", Number(LENGTH_MM), REQUIRED),
+    Key("width", IMAGE_SIZE, REQUIRED, "a positive integer (px)"),
+    Key("height", IMAGE_SIZE, REQUIRED, "a positive integer (px)"),
+    Key("principal_point", Array(Number(FOCAL_PLANE_MM), 2), [0.0, 0.0]),
+    Key("self_calibration", Choice(SET_NAMES), "none"),
+    Key("free", None, []),
+    Key("focal_length_sigma", SIGMA_MM),
+    Key("principal_point_sigma", None),
+    Key("self_calibration_degree", None),
+    Key("self_calibration_values", None, {}),
+    Key("self_calibration_sigma", None, {}),
+    Key("earth_curvature", Boolean(), False),
+    Key("refraction", Boolean(), False),
+))
+
+#: The keys every ``[[sensors]]`` table has; the rest depend on its type.
+SENSOR_KIND_KEYS = Table((
+    Key("id", String("sensor id"), REQUIRED, "a string"),
+    Key("type", Choice(SENSOR_TYPES), REQUIRED),
+))
+
+LINE = Table((
+    Key("id", String("line id"), REQUIRED, "a string"),
+    Key("x", Number(FOCAL_PLANE_MM), REQUIRED),
+    Key("y_offset", Number(FOCAL_PLANE_MM), 0.0),
+    Key("free", Names(LINE_FREE), []),
+    Key("calibration_values", ParameterTable(LINE_PARAMETERS, Number(CALIBRATION), _LINE_WHAT, _LINE_UNITS), {}),
+    Key("calibration_sigma", ParameterTable(LINE_PARAMETERS, SELF_CALIBRATION_SIGMA, _LINE_WHAT, _LINE_UNITS), {}),
+))
+
+LINESCAN_SENSOR = Table(SENSOR_KIND_KEYS.keys + (
+    Key("focal_length", Number(LENGTH_MM), REQUIRED),
+    Key("pixel_size", Number(LENGTH_MM), REQUIRED),
+    Key("detectors", IMAGE_SIZE, REQUIRED, "a positive integer"),
+    Key("line_period", Number(LINE_PERIOD_S), REQUIRED),
+    Key("principal_point", Array(Number(FOCAL_PLANE_MM), 2), [0.0, 0.0]),
+    Key("lines", TableArray("sensors.lines"), REQUIRED),
+    Key("calibration", Boolean(), False),
+    Key("free", Names(SENSOR_FREE), []),
+    Key("focal_length_sigma", SIGMA_MM),
+    Key("calibration_sigma", LINE.key("calibration_sigma").spec, {}),
+))
+
+RPC_SENSOR = Table(SENSOR_KIND_KEYS.keys + (
+    Key("correction", Choice(RPC_CORRECTIONS), "shift"),
+))
+
+SATELLITE_SENSOR = Table(SENSOR_KIND_KEYS.keys + (
+    Key("correction", Choice(SATELLITE_CORRECTIONS), "attitude"),
+    Key("aberration", Boolean(), True),
+    Key("refraction", Boolean(), True),
+))
+
+_DEGREE = Integer(-1, DEGREE_MAXIMUM)
+#: ``[trajectory]``: an absent key keeps the default of :class:`pushbroom.linescan.block.TrajectorySettings`.
+TRAJECTORY = Table((
+    Key("model", Choice(TRAJECTORY_MODELS)),
+    Key("degree", Integer(0, DEGREE_MAXIMUM)),
+    Key("position_degree", _DEGREE),
+    Key("attitude_degree", _DEGREE),
+    Key("boresight", Boolean()),
+    Key("fix_interval", Number(INTERVAL_S)),
+    Key("interpolation_order", Integer(1, DEGREE_MAXIMUM)),
+    Key("fix_position_sigma", Number(sigma_range("m", fixed=False))),
+    Key("fix_attitude_sigma", Number(sigma_range("deg", fixed=False))),
+    Key("smoothness_position_sigma", Number(sigma_range("m", fixed=False))),
+    Key("smoothness_attitude_sigma", Number(sigma_range("deg", fixed=False))),
+))
+
+PROJECT = Table((
+    Key("format", None, REQUIRED, f"format = {FORMAT_VERSION}"),
+    Key("name", String()),
+    Key("crs", String(), REQUIRED, '"local" or a CRS that pyproj accepts'),
+    Key("defaults", DEFAULTS),
+    Key("adjustment", ADJUSTMENT),
+    Key("cameras", TableArray("cameras")),
+    Key("navigation", NAVIGATION),
+    Key("sensors", TableArray("sensors")),
+    Key("trajectory", TRAJECTORY),
+))
+
+# ---------------------------------------------------------------------------------------------
+# CSV files
+
+EO_COLUMNS = ("x", "y", "z", "omega", "phi", "kappa")
+EO_SIGMA_COLUMNS = tuple(f"sigma_{c}" for c in EO_COLUMNS)
+OPK_COLUMNS = ("omega", "phi", "kappa")
+NAV_COLUMNS = ("roll", "pitch", "heading")
+ROLES = ("control", "check")
+_ANGLE = NumberCells(ANGLE_DEG)
+_SIGMA_M = SigmaCells(sigma_range("m"))
+_SIGMA_DEG = SigmaCells(sigma_range("deg"))
+
+
+def _eo_columns(sample_sigmas: SigmaCells | None = None) -> tuple:
+    """x, y, z, the attitude columns of both kinds and their sigma columns (all optional)."""
+    position = _SIGMA_M if sample_sigmas is None else sample_sigmas
+    angle = _SIGMA_DEG if sample_sigmas is None else SigmaCells(
+        sigma_range("deg", fixed=False), sample_sigmas.phrase)
+    return (tuple(Column(c, NumberCells(COORDINATE_M)) for c in "xyz")
+            + tuple(Column(c, _ANGLE) for c in OPK_COLUMNS + NAV_COLUMNS)
+            + tuple(Column(f"sigma_{c}", position, required=False) for c in "xyz")
+            + tuple(Column(f"sigma_{c}", angle, required=False) for c in OPK_COLUMNS + NAV_COLUMNS))
+
+
+_ATTITUDES = (OPK_COLUMNS + tuple(f"sigma_{c}" for c in OPK_COLUMNS),
+              NAV_COLUMNS + tuple(f"sigma_{c}" for c in NAV_COLUMNS))
+
+IMAGES = CsvSchema("images.csv", (Column("image", IdCells()), Column("camera", IdCells())) + _eo_columns(), _ATTITUDES)
+
+GROUND_POINTS = CsvSchema("ground_points.csv", (
+    Column("point", IdCells()),
+    *(Column(c, NumberCells(COORDINATE_M)) for c in "xyz"),
+    *(Column(f"sigma_{c}", _SIGMA_M) for c in "xyz"),
+    Column("role", ChoiceCells(ROLES)),
+))
+
+IMAGE_POINTS = CsvSchema("image_points.csv", (
+    Column("point", IdCells()),
+    Column("image", IdCells()),
+    Column("col", NumberCells(PIXEL_PX)),
+    Column("row", NumberCells(PIXEL_PX)),
+    Column("sigma", SigmaCells(sigma_range("px", fixed=False)), required=False),
+))
+
+STRIPS = CsvSchema("strips.csv", (
+    *(Column(c, IdCells()) for c in ("image", "strip", "sensor", "line")),
+    Column("time0", NumberCells(TIME_S)),
+    Column("rows", CountCells(1, ROWS_MAXIMUM, allow_empty=True, what="a positive integer number of rows"),
+           required=False),
+))
+
+#: ``trajectory.csv``: sample sigmas are positive or empty (a GNSS/IMU sample cannot be fixed).
+TRAJECTORY_CSV = CsvSchema("trajectory.csv", (Column("strip", IdCells()), Column("time", NumberCells(TIME_S)))
+                           + _eo_columns(SigmaCells(sigma_range("m", fixed=False),
+                                                    "a positive sigma {span} (a weighted observation) or an empty "
+                                                    "cell: a GNSS/IMU sample cannot be fixed")), _ATTITUDES)
+
+LINE_TIMES = CsvSchema("line_times.csv", (
+    Column("image", IdCells()),
+    Column("row", NumberCells(PIXEL_PX)),
+    Column("time", NumberCells(TIME_S)),
+))
+
+SATELLITE_IMAGES = CsvSchema("satellite_images.csv", (
+    Column("image", IdCells()),
+    Column("sensor", IdCells()),
+    Column("model", IdCells()),
+))
+
+# ---------------------------------------------------------------------------------------------
+# sensor model files (docs/ortho.md): one table per ``type``
+
+MODEL_TYPE_KEY = "type"
+_FILE = String("file name")
+_CRS = Key("crs", String(), "local")
+
+FRAME_MODEL = Table((
+    Key("type"),
+    _CRS,
+    Key("camera", Table((
+        Key("focal_length", Number(LENGTH_MM), REQUIRED),
+        Key("pixel_size", Number(LENGTH_MM), REQUIRED),
+        Key("width", IMAGE_SIZE, REQUIRED),
+        Key("height", IMAGE_SIZE, REQUIRED),
+        Key("principal_point", Array(Number(FOCAL_PLANE_MM), 2), [0.0, 0.0]),
+    )), REQUIRED),
+    Key("exterior", Table(tuple(Key(c, Number(COORDINATE_M), REQUIRED) for c in "xyz")
+                          + tuple(Key(c, Number(ANGLE_DEG), REQUIRED) for c in OPK_COLUMNS)), REQUIRED),
+))
+
+LINESCAN_MODEL = Table((
+    Key("type"),
+    _CRS,
+    Key("trajectory", _FILE, REQUIRED),
+    Key("strip", String()),
+    Key("interpolation_order", Integer(1, DEGREE_MAXIMUM), 3),
+    Key("time0", Number(TIME_S), REQUIRED),
+    Key("rows", Integer(1, ROWS_MAXIMUM), REQUIRED),
+    Key("boresight", Array(Number(ANGLE_DEG), 3)),
+    Key("sensor", Table((
+        Key("id", String(), "sensor"),
+        Key("focal_length", Number(LENGTH_MM), REQUIRED),
+        Key("pixel_size", Number(LENGTH_MM), REQUIRED),
+        Key("detectors", IMAGE_SIZE, REQUIRED),
+        Key("line_period", Number(LINE_PERIOD_S), REQUIRED),
+        Key("principal_point", Array(Number(FOCAL_PLANE_MM), 2), [0.0, 0.0]),
+    )), REQUIRED),
+    Key("line", Table((
+        Key("id", String(), "line"),
+        Key("x", Number(FOCAL_PLANE_MM), REQUIRED),
+        Key("y_offset", Number(FOCAL_PLANE_MM), 0.0),
+    )), REQUIRED),
+))
+
+RPC_MODEL = Table((
+    Key("type"),
+    Key("file", _FILE, REQUIRED),
+    Key("width", Integer(1, ROWS_MAXIMUM, "px")),
+    Key("height", Integer(1, ROWS_MAXIMUM, "px")),
+))
+
+#: Number of coefficients of each empirical model type.
+EMPIRICAL_COEFFICIENTS = {"dlt": 11, "affine": 8}
+
+
+def _normalisation(dimensions: int, offset: Range) -> Table:
+    return Table((Key("offset", Array(Number(offset), dimensions), REQUIRED),
+                  Key("scale", Array(Number(SCALE), dimensions), REQUIRED)))
+
+
+#: ``coefficients`` has 11 (``dlt``) or 8 (``affine``) entries: read with :data:`EMPIRICAL_COEFFICIENTS`.
+EMPIRICAL_MODEL = Table((
+    Key("type"),
+    _CRS,
+    Key("width", Integer(1, ROWS_MAXIMUM, "px"), REQUIRED),
+    Key("height", Integer(1, ROWS_MAXIMUM, "px"), REQUIRED),
+    Key("coefficients", None, REQUIRED, "an array of the model's coefficients"),
+    Key("ground_normalisation", _normalisation(3, COORDINATE_M), REQUIRED),
+    Key("image_normalisation", _normalisation(2, PIXEL_PX), REQUIRED),
+))
+
+SATELLITE_MODEL = Table((
+    Key("type"),
+    Key("metadata", _FILE, REQUIRED),
+    Key("aberration", Boolean(), True),
+    Key("refraction", Boolean(), True),
+))
