@@ -29,59 +29,27 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python < 3.11
-    import tomli as tomllib
-
 from frame.camera import FrameCamera
-from frame.errors import InputError, ProjectFormatError
+from frame.errors import ProjectFormatError
 
+from ..project.schema import FRAME_MODEL, MODEL_TYPE_KEY
+from ..project.toml_file import load_toml
+from ..project.validation import Choice, KeyPath
 from .sensor import FrameSensor
 
 __all__ = ["MODEL_LOADERS", "load_sensor_model"]
 
 
-def _number(table: dict, key: str, where: str, path):
-    if key not in table:
-        raise ProjectFormatError(f"missing key {where}{key!r} (a number)", path=path, column=f"{where}{key}")
-    value = table[key]
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ProjectFormatError(f"expected a finite number, found {value!r}", path=path, column=f"{where}{key}")
-    return float(value)
-
-
-def _table(config: dict, key: str, path) -> dict:
-    value = config.get(key)
-    if not isinstance(value, dict):
-        raise ProjectFormatError(f"expected a table [{key}], found {value!r}", path=path, column=key)
-    return value
-
-
 def _load_frame(config: dict, path) -> FrameSensor:
-    unknown = sorted(set(config) - {"type", "crs", "camera", "exterior"})
-    if unknown:
-        raise ProjectFormatError(f"unknown key {unknown[0]!r}; expected type, crs, [camera], [exterior]", path=path,
-                                 column=unknown[0])
-    cam_t = _table(config, "camera", path)
-    eo_t = _table(config, "exterior", path)
-    pp = cam_t.get("principal_point", [0.0, 0.0])
-    try:
-        camera = FrameCamera(
-            focal_length_mm=_number(cam_t, "focal_length", "camera.", path),
-            pixel_size_mm=_number(cam_t, "pixel_size", "camera.", path),
-            width=cam_t.get("width"), height=cam_t.get("height"), principal_point_mm=tuple(pp),
-        )
-    except InputError as exc:
-        if isinstance(exc, ProjectFormatError):
-            raise
-        raise ProjectFormatError(str(exc), path=path, column="camera") from None
-    position = [_number(eo_t, k, "exterior.", path) for k in ("x", "y", "z")]
-    opk = [math.radians(_number(eo_t, k, "exterior.", path)) for k in ("omega", "phi", "kappa")]
-    try:
-        return FrameSensor.from_opk(camera, position, opk, crs=config.get("crs", "local"))
-    except InputError as exc:
-        raise ProjectFormatError(str(exc), path=path, column="crs") from None
+    at = KeyPath(Path(path))
+    values = FRAME_MODEL.read(config, at)
+    cam, eo = values["camera"], values["exterior"]
+    camera = at.key("camera").checked(lambda: FrameCamera(
+        focal_length_mm=cam["focal_length"], pixel_size_mm=cam["pixel_size"], width=cam["width"],
+        height=cam["height"], principal_point_mm=tuple(cam["principal_point"])))
+    position = [eo[k] for k in ("x", "y", "z")]
+    opk = [math.radians(eo[k]) for k in ("omega", "phi", "kappa")]
+    return at.key("crs").checked(lambda: FrameSensor.from_opk(camera, position, opk, crs=values["crs"]))
 
 
 #: ``type`` -> loader(config dict, path) returning a sensor of :mod:`pushbroom.georef.sensor`.
@@ -109,11 +77,10 @@ def load_sensor_model(path):
     path = Path(path)
     if not path.is_file():
         raise ProjectFormatError("sensor model file not found", path=path)
-    try:
-        config = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ProjectFormatError(f"not a valid TOML file ({exc})", path=path) from None
-    kind = config.get("type")
-    if kind not in MODEL_LOADERS:
-        raise ProjectFormatError(f"expected type one of {sorted(MODEL_LOADERS)}, found {kind!r}", path=path, column="type")
+    config = load_toml(path)
+    at = KeyPath(path)
+    if MODEL_TYPE_KEY not in config:
+        raise at.key(MODEL_TYPE_KEY).error(f"missing required key {MODEL_TYPE_KEY!r}: expected "
+                                           f"{Choice(tuple(sorted(MODEL_LOADERS))).expected()}")
+    kind = Choice(tuple(sorted(MODEL_LOADERS))).read(config[MODEL_TYPE_KEY], at.key(MODEL_TYPE_KEY))
     return MODEL_LOADERS[kind](config, path)

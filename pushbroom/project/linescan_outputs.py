@@ -27,12 +27,14 @@ from .outputs import (
     _csv,
     _number,
     _self_calibration_json,
-    _toml_number,
     blunders_text,
+    camera_toml_table,
     ground_differences_text,
     self_calibration_text,
     summary_text,
+    toml_number,
 )
+from .toml_file import toml_text
 
 __all__ = ["linescan_report_dict", "linescan_result_files"]
 
@@ -40,9 +42,9 @@ EO_HEADER = ["x", "y", "z", "omega", "phi", "kappa", "sigma_x", "sigma_y", "sigm
              "sigma_kappa"]
 
 
-def _g(value) -> str:
-    """A TOML number with 8 significant digits (calibration values are micrometres in mm)."""
-    return f"{float(value):.8g}" if np.isfinite(value) else "nan"
+def _g(value) -> float:
+    """A value of cameras.toml with 8 significant digits (calibration values are micrometres in mm)."""
+    return float(f"{float(value):.8g}") if np.isfinite(value) else float("nan")
 
 
 def _table(t):
@@ -154,46 +156,39 @@ def residuals_csv(result) -> str:
 
 
 def cameras_toml(result) -> str:
+    """``cameras.toml``: the line sensors (boresight, adjusted focal length and line calibrations with
+    posterior sigmas) and the frame cameras of a mixed block."""
     b = result.bundle
-    lines = ["# line sensors with the estimated boresight (deg, dM on the left of M); sigmas 0 where fixed", ""]
+    sensors = []
     for i, sensor_id in enumerate(b.sensor_ids):
         sensor = b.block.sensors[sensor_id]
         focal, focal_sigma = result.focal_length.get(sensor_id, (sensor.focal_length_mm, 0.0))
-        lines += ["[[sensors]]", f'id = "{sensor_id}"', 'type = "linescan"',
-                  f"focal_length = {focal:.6f}", f"pixel_size = {sensor.pixel_size_mm}",
-                  f"detectors = {sensor.detectors}", f"line_period = {sensor.line_period_s}"]
+        table = {"id": sensor_id, "type": "linescan", "focal_length": toml_number(focal),
+                 "pixel_size": sensor.pixel_size_mm, "detectors": sensor.detectors, "line_period": sensor.line_period_s}
         if sensor.self_calibration:
-            lines += ["calibration = true", f"focal_length_sigma = {_g(focal_sigma)}"]
+            table.update(calibration=True, focal_length_sigma=_g(focal_sigma))
         if result.boresight_rad is not None:
-            angles = np.degrees(result.boresight_rad[i])
-            sigma = np.degrees(result.boresight_sigma_rad[i])
-            lines += [f"boresight = [{angles[0]:.8f}, {angles[1]:.8f}, {angles[2]:.8f}]",
-                      f"boresight_sigma = [{_toml_number(sigma[0])}, {_toml_number(sigma[1])}, {_toml_number(sigma[2])}]"]
+            table["boresight"] = [toml_number(a, 8) for a in np.degrees(result.boresight_rad[i])]
+            table["boresight_sigma"] = [toml_number(v) for v in np.degrees(result.boresight_sigma_rad[i])]
         factor = file_units_factor()
+        table["lines"] = []
         for line in sensor.lines.values():
-            lines += ["", "  [[sensors.lines]]", f'  id = "{line.id}"', f"  x = {line.x_mm:.6f}",
-                      f"  y_offset = {line.y_offset_mm:.6f}"]
+            entry = {"id": line.id, "x": toml_number(line.x_mm), "y_offset": toml_number(line.y_offset_mm)}
             calibration, sigma = result.line_calibration.get((sensor_id, line.id), (line.calibration, None))
             values = calibration.to_file_units()
             if sensor.self_calibration or any(values.values()):
-                lines += ["", "  [sensors.lines.calibration_values]   # mm, scale ppm, rotation deg; docs/linescan.md"]
-                lines += [f"  {n} = {_g(v)}" for n, v in values.items()]
+                entry["calibration_values"] = {n: _g(v) for n, v in values.items()}
             if sensor.self_calibration and sigma is not None:
-                lines += ["", "  [sensors.lines.calibration_sigma]    # posterior sigmas; 0 where fixed"]
-                lines += [f"  {n} = {_g(v)}" for n, v in zip(LINE_PARAMETERS, sigma * factor)]
-        lines.append("")
+                entry["calibration_sigma"] = {n: _g(v) for n, v in zip(LINE_PARAMETERS, sigma * factor)}
+            table["lines"].append(entry)
+        sensors.append(table)
     frame = b.block.frame
-    if frame is not None:
-        for i, camera_id in enumerate(frame.cameras):
-            spec = frame.cameras[camera_id]
-            f, x0, y0 = result.interior[i]
-            sf, sx0, sy0 = result.interior_sigma[i]
-            lines += ["[[cameras]]", f'id = "{camera_id}"', 'type = "frame"', f"focal_length = {f:.6f}",
-                      f"focal_length_sigma = {_toml_number(sf)}", f"principal_point = [{x0:.6f}, {y0:.6f}]",
-                      f"principal_point_sigma = [{_toml_number(sx0)}, {_toml_number(sy0)}]",
-                      f"pixel_size = {spec.pixel_size_mm}", f"width = {spec.width}", f"height = {spec.height}",
-                      'self_calibration = "none"', ""]
-    return "\n".join(lines)
+    cameras = [] if frame is None else [
+        camera_toml_table(camera_id, frame.cameras[camera_id], result.interior[i], result.interior_sigma[i])
+        for i, camera_id in enumerate(frame.cameras)]
+    return toml_text({"sensors": sensors, "cameras": cameras or None},
+                     "line sensors with the estimated boresight (deg, dM on the left of M); sigmas 0 where fixed\n"
+                     "line calibration values and sigmas: mm, scale ppm, rotation deg (docs/linescan.md)")
 
 
 def report_text(result, report) -> str:

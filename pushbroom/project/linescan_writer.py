@@ -1,7 +1,8 @@
 """Write a pushbroom block as a project folder (docs/project-format.md): the inverse of :mod:`.linescan_reader`.
 
-Used by the simulator (``pushbroom simulate ads``).  Written precision: metres ``%.6f``,
-degrees ``%.10f``, seconds ``%.6f`` (time0 ``%.9f``), pixels ``%.4f``: far below any noise.
+Used by the simulator (``pushbroom simulate ads``).  ``project.toml`` is written through
+``tomli_w`` (every value with all its digits); CSV precision: metres ``%.6f``, degrees ``%.10f``,
+seconds ``%.6f`` (time0 ``%.9f``), pixels ``%.4f``: far below any noise.
 Frame parts of a mixed block are not written here.
 """
 
@@ -14,12 +15,9 @@ import numpy as np
 from frame.errors import InputError
 
 from ..linescan.calibration import LINE_PARAMETERS, file_units_factor
+from .toml_file import toml_text
 
 __all__ = ["write_linescan_project", "linescan_toml"]
-
-
-def _f(x) -> str:
-    return repr(float(x))
 
 
 def _sigma(x) -> str:
@@ -27,77 +25,50 @@ def _sigma(x) -> str:
 
 
 def linescan_toml(block) -> str:
-    t = block.trajectory
-    s = block.settings
-    lines = [
-        "# Pushbroom block (docs/project-format.md version 1)",
-        "format = 1",
-        f'name = "{block.name}"',
-        f'crs = "{block.crs}"',
-        "",
-        "[defaults]",
-        f"image_sigma = {_f(block.default_image_sigma_px)}",
-        "",
-        "[adjustment]",
-        f"max_iterations = {int(s.max_iterations)}",
-        f'robust = "{s.robust}"',
-        f"snooping = {'true' if s.snooping else 'false'}",
-        "",
-        "[trajectory]",
-        f'model = "{t.model}"',
-        f"degree = {int(t.degree)}",
-        f"position_degree = {int(t.position_degree)}",
-        f"attitude_degree = {int(t.attitude_degree)}",
-        f"boresight = {'true' if t.boresight else 'false'}",
-        f"fix_interval = {_f(t.fix_interval)}",
-        f"interpolation_order = {int(t.interpolation_order)}",
-        "",
-    ]
-    for sensor in block.sensors.values():
-        lines += [
-            "[[sensors]]",
-            f'id = "{sensor.id}"',
-            'type = "linescan"',
-            f"focal_length = {_f(sensor.focal_length_mm)}",
-            f"pixel_size = {_f(sensor.pixel_size_mm)}",
-            f"detectors = {int(sensor.detectors)}",
-            f"line_period = {_f(sensor.line_period_s)}",
-            f"principal_point = [{_f(sensor.principal_point_mm[0])}, {_f(sensor.principal_point_mm[1])}]",
-        ]
-        lines += calibration_toml(sensor) + [""]
-    return "\n".join(lines)
+    """``project.toml`` of a pushbroom block: settings, ``[trajectory]`` and the ``[[sensors]]``."""
+    t, s = block.trajectory, block.settings
+    document = {
+        "format": 1, "name": block.name, "crs": block.crs,
+        "defaults": {"image_sigma": float(block.default_image_sigma_px)},
+        "adjustment": {"max_iterations": int(s.max_iterations), "robust": s.robust, "snooping": bool(s.snooping)},
+        "trajectory": {"model": t.model, "degree": int(t.degree), "position_degree": int(t.position_degree),
+                       "attitude_degree": int(t.attitude_degree), "boresight": bool(t.boresight),
+                       "fix_interval": float(t.fix_interval), "interpolation_order": int(t.interpolation_order)},
+        "sensors": [_sensor_table(sensor) for sensor in block.sensors.values()],
+    }
+    return toml_text(document, "Pushbroom block (docs/project-format.md version 1)")
 
 
-def calibration_toml(sensor, indent: str = "  ") -> list:
-    """The calibration keys of one sensor and its ``[[sensors.lines]]`` tables (file units).
+def _sensor_table(sensor) -> dict:
+    """One ``[[sensors]]`` table with its lines and calibration keys (file units).
 
     Free parameters go to ``free``, weighted ones (> 0) to the sigma tables, fixed ones nowhere;
     values only where not zero.
     """
-    out = []
+    table = {"id": sensor.id, "type": "linescan", "focal_length": float(sensor.focal_length_mm),
+             "pixel_size": float(sensor.pixel_size_mm), "detectors": int(sensor.detectors),
+             "line_period": float(sensor.line_period_s), "principal_point": [float(v) for v in sensor.principal_point_mm]}
     if sensor.self_calibration:
-        out.append("calibration = true")
+        table["calibration"] = True
         if np.isnan(sensor.focal_length_sigma_mm):
-            out.append('free = ["focal_length"]')
+            table["free"] = ["focal_length"]
         elif sensor.focal_length_sigma_mm > 0:
-            out.append(f"focal_length_sigma = {_f(sensor.focal_length_sigma_mm)}")
+            table["focal_length_sigma"] = float(sensor.focal_length_sigma_mm)
     factor = file_units_factor()
+    table["lines"] = []
     for line in sensor.lines.values():
-        out += ["", f"{indent}[[sensors.lines]]", f'{indent}id = "{line.id}"', f"{indent}x = {_f(line.x_mm)}",
-                f"{indent}y_offset = {_f(line.y_offset_mm)}"]
+        entry = {"id": line.id, "x": float(line.x_mm), "y_offset": float(line.y_offset_mm)}
         sigma = np.asarray(line.calibration_sigma) * factor
-        if sensor.self_calibration:
-            free = [n for n, v in zip(LINE_PARAMETERS, sigma) if np.isnan(v)]
-            if free:
-                out.append(f"{indent}free = [{', '.join(chr(34) + n + chr(34) for n in free)}]")
-        values = line.calibration.to_file_units()
-        if any(values.values()):
-            out += ["", f"{indent}[sensors.lines.calibration_values]"]
-            out += [f"{indent}{n} = {_f(v)}" for n, v in values.items() if v != 0]
+        free = [n for n, v in zip(LINE_PARAMETERS, sigma) if np.isnan(v)]
+        if sensor.self_calibration and free:
+            entry["free"] = free
+        values = {n: float(v) for n, v in line.calibration.to_file_units().items() if v != 0}
+        if values:
+            entry["calibration_values"] = values
         if sensor.self_calibration and np.any(sigma > 0):
-            out += ["", f"{indent}[sensors.lines.calibration_sigma]"]
-            out += [f"{indent}{n} = {_f(v)}" for n, v in zip(LINE_PARAMETERS, sigma) if v > 0]
-    return out
+            entry["calibration_sigma"] = {n: float(v) for n, v in zip(LINE_PARAMETERS, sigma) if v > 0}
+        table["lines"].append(entry)
+    return table
 
 
 def write_linescan_project(block, out_dir) -> Path:

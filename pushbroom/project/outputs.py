@@ -17,8 +17,9 @@ import numpy as np
 from frame.bundle import BundleResult
 
 from ..geodesy.block_frame import coordinate_format, eo_to_user, points_to_user
+from .toml_file import toml_text
 
-__all__ = ["report_dict", "result_files"]
+__all__ = ["report_dict", "result_files", "camera_toml_table", "toml_number"]
 
 
 def _number(value, digits: int = 6):
@@ -161,46 +162,41 @@ def residuals_csv(result: BundleResult) -> str:
 
 
 def cameras_toml(result: BundleResult) -> str:
-    lines = ["# adjusted interior orientation (mm); sigmas 0 where fixed", ""]
+    """``cameras.toml``: the adjusted interior orientation of every camera, in the keys of ``project.toml``."""
+    tables = []
     for i, camera_id in enumerate(result.bundle.camera_ids):
-        f, x0, y0 = result.interior[i]
-        sf, sx0, sy0 = result.interior_sigma[i]
         spec = result.bundle.block.cameras[camera_id]
-        lines += [
-            "[[cameras]]",
-            f'id = "{camera_id}"',
-            'type = "frame"',
-            f"focal_length = {f:.6f}",
-            f"focal_length_sigma = {_toml_number(sf)}",
-            f"principal_point = [{x0:.6f}, {y0:.6f}]",
-            f"principal_point_sigma = [{_toml_number(sx0)}, {_toml_number(sy0)}]",
-            f"pixel_size = {spec.pixel_size_mm}",
-            f"width = {spec.width}",
-            f"height = {spec.height}",
-            f'self_calibration = "{spec.self_calibration}"',
-        ]
         analysis = next((a for a in result.self_calibration if a["camera"] == camera_id), None)
-        if analysis is not None:
-            if analysis["degree"] is not None:
-                lines.append(f"self_calibration_degree = {analysis['degree']}")
-            lines += ["", "  [cameras.self_calibration_values]   # conventional units, see docs/self-calibration.md"]
-            lines += [f"  {_toml_key(p['name'])} = {p['value']!r}" for p in analysis["parameters"]]
-            lines += ["", "  [cameras.self_calibration_sigma]    # posterior sigmas; 0 where fixed"]
-            lines += [f"  {_toml_key(p['name'])} = {_toml_sigma(p['sigma'])}" for p in analysis["parameters"]]
-        lines.append("")
-    return "\n".join(lines)
+        tables.append(camera_toml_table(camera_id, spec, result.interior[i], result.interior_sigma[i],
+                                        spec.self_calibration, analysis))
+    return toml_text({"cameras": tables}, "adjusted interior orientation (mm); sigmas 0 where fixed\n"
+                                          "self-calibration values in conventional units, see docs/self-calibration.md")
 
 
-def _toml_key(name: str) -> str:
-    return name if all(ch.isalnum() or ch in "_-" for ch in name) else json.dumps(name)
+def camera_toml_table(camera_id: str, spec, interior, interior_sigma, self_calibration: str = "none",
+                      analysis: dict | None = None) -> dict:
+    """One ``[[cameras]]`` table of ``cameras.toml``.
+
+    ``interior`` and ``interior_sigma`` are (focal_length, x0, y0) and their posterior sigmas in mm
+    (written to 6 decimals, ``nan`` where undetermined); ``analysis`` (the self-calibration analysis
+    of the camera, or None) adds the set's degree, its adjusted values and posterior sigmas.
+    """
+    f, x0, y0 = (toml_number(v) for v in interior)
+    sf, sx0, sy0 = (toml_number(v) for v in interior_sigma)
+    table = {"id": camera_id, "type": "frame", "focal_length": f, "focal_length_sigma": sf,
+             "principal_point": [x0, y0], "principal_point_sigma": [sx0, sy0], "pixel_size": spec.pixel_size_mm,
+             "width": spec.width, "height": spec.height, "self_calibration": self_calibration}
+    if analysis is not None:
+        table["self_calibration_degree"] = analysis["degree"]  # None (no degree) is left out
+        table["self_calibration_values"] = {p["name"]: float(p["value"]) for p in analysis["parameters"]}
+        table["self_calibration_sigma"] = {p["name"]: float("nan") if p["sigma"] is None else float(p["sigma"])
+                                           for p in analysis["parameters"]}
+    return table
 
 
-def _toml_sigma(value) -> str:
-    return "nan" if value is None else repr(float(value))
-
-
-def _toml_number(value) -> str:
-    return f"{value:.6f}" if np.isfinite(value) else "nan"
+def toml_number(value, decimals: int = 6) -> float:
+    """A value of cameras.toml: 6 decimals (far below any sigma in mm), ``nan`` where undetermined."""
+    return round(float(value), decimals) if np.isfinite(value) else float("nan")
 
 
 def summary_text(summary, report: dict) -> str:

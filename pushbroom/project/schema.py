@@ -65,7 +65,7 @@ __all__ = [
     "EO_COLUMNS", "EO_SIGMA_COLUMNS", "OPK_COLUMNS", "NAV_COLUMNS", "IMAGES", "GROUND_POINTS", "IMAGE_POINTS", "STRIPS", "TRAJECTORY_CSV",
     "LINE_TIMES", "SATELLITE_IMAGES", "ROLES",
     # sensor model files
-    "MODEL_TYPE_KEY", "FRAME_MODEL", "LINESCAN_MODEL", "RPC_MODEL", "EMPIRICAL_MODEL", "EMPIRICAL_COEFFICIENTS",
+    "MODEL_TYPE_KEY", "FRAME_MODEL", "LINESCAN_MODEL", "RPC_MODEL", "EMPIRICAL_MODELS",
     "SATELLITE_MODEL",
 ]
 
@@ -350,12 +350,6 @@ FRAME_MODEL = Table((
 LINESCAN_MODEL = Table((
     Key("type"),
     _CRS,
-    Key("trajectory", _FILE, REQUIRED),
-    Key("strip", String()),
-    Key("interpolation_order", Integer(1, DEGREE_MAXIMUM), 3),
-    Key("time0", Number(TIME_S), REQUIRED),
-    Key("rows", Integer(1, ROWS_MAXIMUM), REQUIRED),
-    Key("boresight", Array(Number(ANGLE_DEG), 3)),
     Key("sensor", Table((
         Key("id", String(), "sensor"),
         Key("focal_length", Number(LENGTH_MM), REQUIRED),
@@ -369,6 +363,12 @@ LINESCAN_MODEL = Table((
         Key("x", Number(FOCAL_PLANE_MM), REQUIRED),
         Key("y_offset", Number(FOCAL_PLANE_MM), 0.0),
     )), REQUIRED),
+    Key("trajectory", _FILE, REQUIRED),
+    Key("strip", String()),
+    Key("interpolation_order", Integer(1, DEGREE_MAXIMUM), 3),
+    Key("time0", Number(TIME_S), REQUIRED),
+    Key("rows", Integer(1, ROWS_MAXIMUM), REQUIRED),
+    Key("boresight", Array(Number(ANGLE_DEG), 3)),
 ))
 
 RPC_MODEL = Table((
@@ -378,25 +378,25 @@ RPC_MODEL = Table((
     Key("height", Integer(1, ROWS_MAXIMUM, "px")),
 ))
 
-#: Number of coefficients of each empirical model type.
-EMPIRICAL_COEFFICIENTS = {"dlt": 11, "affine": 8}
-
-
 def _normalisation(dimensions: int, offset: Range) -> Table:
     return Table((Key("offset", Array(Number(offset), dimensions), REQUIRED),
                   Key("scale", Array(Number(SCALE), dimensions), REQUIRED)))
 
 
-#: ``coefficients`` has 11 (``dlt``) or 8 (``affine``) entries: read with :data:`EMPIRICAL_COEFFICIENTS`.
-EMPIRICAL_MODEL = Table((
-    Key("type"),
-    _CRS,
-    Key("width", Integer(1, ROWS_MAXIMUM, "px"), REQUIRED),
-    Key("height", Integer(1, ROWS_MAXIMUM, "px"), REQUIRED),
-    Key("coefficients", None, REQUIRED, "an array of the model's coefficients"),
-    Key("ground_normalisation", _normalisation(3, COORDINATE_M), REQUIRED),
-    Key("image_normalisation", _normalisation(2, PIXEL_PX), REQUIRED),
-))
+def _empirical_model(coefficients: int) -> Table:
+    return Table((
+        Key("type"),
+        _CRS,
+        Key("width", Integer(1, ROWS_MAXIMUM, "px"), REQUIRED),
+        Key("height", Integer(1, ROWS_MAXIMUM, "px"), REQUIRED),
+        Key("coefficients", Array(Number(COEFFICIENT), coefficients), REQUIRED),
+        Key("ground_normalisation", _normalisation(3, COORDINATE_M), REQUIRED),
+        Key("image_normalisation", _normalisation(2, PIXEL_PX), REQUIRED),
+    ))
+
+
+#: ``type = "dlt"`` (11 coefficients of the normalised equations) and ``"affine"`` (8).
+EMPIRICAL_MODELS = {"dlt": _empirical_model(11), "affine": _empirical_model(8)}
 
 SATELLITE_MODEL = Table((
     Key("type"),

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from frame.errors import ProjectFormatError
+from frame.errors import InputError, ProjectFormatError
 
 from .csv_table import CsvTable, check_header, read_csv
 
@@ -102,6 +102,16 @@ class KeyPath:
     def error(self, message: str) -> ProjectFormatError:
         """A :class:`ProjectFormatError` at this key (the file's top when ``path`` is empty)."""
         return ProjectFormatError(message, path=self.file, column=self.path or None)
+
+    def checked(self, build):
+        """``build()``, with an :class:`~frame.errors.InputError` of the object it builds (a sensor
+        refusing its values) turned into a refusal at this key."""
+        try:
+            return build()
+        except ProjectFormatError:
+            raise
+        except InputError as exc:
+            raise self.error(str(exc)) from None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -382,19 +392,25 @@ class Table(Spec):
         for key in value:
             if key not in names:
                 hint = difflib.get_close_matches(key, names, n=1)
+                if hint and self.key(hint[0]).required and hint[0] not in value:  # a misspelt required key
+                    self.get(value, hint[0], at, found=key)
                 raise at.key(key).error(
                     f"unknown key {key!r} in {at.where}" + (f" (did you mean {hint[0]!r}?)" if hint else "")
                     + f"; expected one of: {', '.join(names)}")
         return value
 
-    def get(self, table: dict, name: str, at: KeyPath):
-        """The value of key ``name`` of a checked ``table``, read by its spec, or its default."""
+    def get(self, table: dict, name: str, at: KeyPath, found: str | None = None):
+        """The value of key ``name`` of a checked ``table``, read by its spec, or its default.
+
+        ``found``: a key of the table that looks like a misspelling of a missing ``name``.
+        """
         key = self.key(name)
         if name not in table:
             if key.required:
                 expected = key.expected or (key.spec.expected() if key.spec is not None else "a value")
                 where = f" in [{at.path}]" if at.path else ""
-                raise at.key(name).error(f"missing required key {name!r}{where}: expected {expected}")
+                near = f" (found {found!r}: misspelt?)" if found else ""
+                raise at.key(name).error(f"missing required key {name!r}{where}{near}: expected {expected}")
             if isinstance(key.spec, Table):
                 return key.spec.read({}, at.key(name))
             return key.default

@@ -83,6 +83,8 @@ from frame.errors import InputError, NotSolvableError
 from frame.rotation import rotation_matrix
 from frame.self_calibration import FocalPlaneGeometry, model_for
 
+from ..project.toml_file import toml_text
+
 __all__ = [
     "FrameBlockSpec",
     "SimulatedBlock",
@@ -878,14 +880,6 @@ def simulate_frame_block(spec: FrameBlockSpec | None = None, out_dir=None) -> Si
 # ---------------------------------------------------------------------------------------
 
 
-def _toml_str(s):
-    return '"' + str(s).replace("\\", "\\\\").replace('"', '\\"') + '"'
-
-
-def _toml_float(x):
-    return repr(float(x))
-
-
 def _write_text(path: Path, text: str) -> None:
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(text, encoding="utf-8", newline="\n")
@@ -941,33 +935,17 @@ def _write(block: SimulatedBlock, opk_written_deg) -> None:
         f"Synthetic frame block {spec.strips} x {spec.images_per_strip} "
         f"({'GNSS/IMU' if spec.gnss_imu else 'approximate EO'}, seed {spec.seed})"
     )
-    toml = [
-        "# Synthetic aerial frame block written by pushbroom.simulate.frame_block; truth in truth/",
-        "format = 1",
-        f"name = {_toml_str(name)}",
-        'crs = "local"',
-        "",
-        "[defaults]",
-        f"image_sigma = {_toml_float(spec.sigma_px)}",
-        "",
-        "[adjustment]",
-        f"max_iterations = {int(spec.max_iterations)}",
-        f"robust = {_toml_str(spec.robust)}",
-        f"snooping = {'true' if spec.snooping else 'false'}",
-        "",
-        "[[cameras]]",
-        f"id = {_toml_str(spec.camera_id)}",
-        'type = "frame"',
-        f"focal_length = {_toml_float(spec.focal_length_mm)}",
-        f"pixel_size = {_toml_float(spec.pixel_size_mm)}",
-        f"width = {int(spec.width)}",
-        f"height = {int(spec.height)}",
-        f"principal_point = [{_toml_float(spec.principal_point_mm[0])}, {_toml_float(spec.principal_point_mm[1])}]",
-        'self_calibration = "none"',
-        "free = []",
-        "",
-    ]
-    _write_text(out / "project.toml", "\n".join(toml))
+    document = {
+        "format": 1, "name": name, "crs": "local",
+        "defaults": {"image_sigma": float(spec.sigma_px)},
+        "adjustment": {"max_iterations": int(spec.max_iterations), "robust": spec.robust, "snooping": bool(spec.snooping)},
+        "cameras": [{"id": spec.camera_id, "type": "frame", "focal_length": float(spec.focal_length_mm),
+                     "pixel_size": float(spec.pixel_size_mm), "width": int(spec.width), "height": int(spec.height),
+                     "principal_point": [float(v) for v in spec.principal_point_mm], "self_calibration": "none",
+                     "free": []}],
+    }
+    _write_text(out / "project.toml", toml_text(
+        document, "Synthetic aerial frame block written by pushbroom.simulate.frame_block; truth in truth/"))
     truth_ap = distortion_truth(spec)
     if truth_ap is not None:
         model, values, _ = truth_ap

@@ -255,18 +255,12 @@ def adjusted_line_sensor(path, sensor: LineSensor, line_id: str) -> LineSensor:
     to ``out/cameras.toml`` (self-calibration; unchanged values otherwise).  The boresight listed
     there is already part of the adjusted attitude of ``out/trajectory.csv``, so it is not read.
     """
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # Python < 3.11
-        import tomli as tomllib
     from frame.errors import ProjectFormatError
 
     from ...linescan.calibration import LineCalibration
+    from ...project.toml_file import load_toml
 
-    try:
-        config = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ProjectFormatError(f"not a valid TOML file ({exc})", path=path) from None
+    config = load_toml(path)
     entry = next((t for t in config.get("sensors", []) if isinstance(t, dict) and t.get("id") == sensor.id), None)
     if entry is None:
         return sensor

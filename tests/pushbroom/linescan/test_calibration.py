@@ -284,16 +284,20 @@ def test_analysis_of_the_line_parameters(bent, calibrated):
 
 # ------------------------------------------------------------------------------------- project folder
 
-PROJECT_CALIBRATION = '''principal_point = [0.0, 0.0]
-calibration = true
-free = ["focal_length", "c2", "c3"]
+PROJECT_CALIBRATION = {"calibration": True, "free": ["focal_length", "c2", "c3"],
+                       "calibration_sigma": {"dx": 0.002, "dy": 0.002, "scale": 20, "rotation": 0.002}}
 
-  [sensors.calibration_sigma]
-  dx = 0.002
-  dy = 0.002
-  scale = 20
-  rotation = 0.002
-'''
+
+def _edit_toml(path, edit):
+    """Parse ``path``, let ``edit(document)`` change it, write it back (the writer's layout is
+    tomli-w's, so the tests edit documents, not text)."""
+    import tomllib
+
+    import tomli_w
+
+    document = tomllib.loads(path.read_text())
+    edit(document)
+    path.write_text(tomli_w.dumps(document))
 
 
 @pytest.fixture(scope="module")
@@ -302,8 +306,7 @@ def bent_folder(bent, tmp_path_factory):
 
     out = tmp_path_factory.mktemp("bent") / "project"
     write_ads_project(bent, out)
-    text = (out / "project.toml").read_text()
-    (out / "project.toml").write_text(text.replace("principal_point = [0.0, 0.0]\n", PROJECT_CALIBRATION, 1))
+    _edit_toml(out / "project.toml", lambda d: d["sensors"][0].update(PROJECT_CALIBRATION))
     return out
 
 
@@ -322,13 +325,23 @@ def test_project_keys_and_the_written_truth(bent, bent_folder):
     assert truth["lines"]["F27"]["c2"] == pytest.approx(bent.true_sensor.lines["F27"].calibration.c2_mm)
 
 
-@pytest.mark.parametrize("old, new, column, message", [
-    ("calibration = true\n", "", "sensors[0].free", "calibration = true"),
-    ('free = ["focal_length", "c2", "c3"]', 'free = ["c4"]', "sensors[0].free", '"c2"'),
-    ("  scale = 20\n", "  scale = -1\n", "sensors[0].calibration_sigma.scale", "sigma >= 0"),
-    ("  rotation = 0.002\n", "  rotaton = 0.002\n", "sensors[0].calibration_sigma.rotaton", "rotation (deg)"),
+def _drop(table, key):
+    del table[key]
+
+
+def _rename(table, old, new):
+    table[new] = table.pop(old)
+
+
+@pytest.mark.parametrize("edit, column, message", [
+    (lambda d: _drop(d["sensors"][0], "calibration"), "sensors[0].free", "calibration = true"),
+    (lambda d: d["sensors"][0].update(free=["c4"]), "sensors[0].free", '"c2"'),
+    (lambda d: d["sensors"][0]["calibration_sigma"].update(scale=-1), "sensors[0].calibration_sigma.scale",
+     "sigma >= 0"),
+    (lambda d: _rename(d["sensors"][0]["calibration_sigma"], "rotation", "rotaton"),
+     "sensors[0].calibration_sigma.rotaton", "rotation (deg)"),
 ])
-def test_bad_calibration_keys_are_refused_with_the_key(bent_folder, tmp_path, old, new, column, message):
+def test_bad_calibration_keys_are_refused_with_the_key(bent_folder, tmp_path, edit, column, message):
     import shutil
 
     from frame.errors import ProjectFormatError
@@ -336,8 +349,7 @@ def test_bad_calibration_keys_are_refused_with_the_key(bent_folder, tmp_path, ol
 
     folder = tmp_path / "p"
     shutil.copytree(bent_folder, folder)
-    text = (folder / "project.toml").read_text()
-    (folder / "project.toml").write_text(text.replace(old, new, 1))
+    _edit_toml(folder / "project.toml", edit)
     with pytest.raises(ProjectFormatError) as info:
         read_project(folder)
     assert column in str(info.value) and message in str(info.value)
@@ -351,13 +363,12 @@ def test_line_tables_override_the_sensor_and_the_writer_round_trips(bent_folder,
 
     folder = tmp_path / "p"
     shutil.copytree(bent_folder, folder)
-    text = (folder / "project.toml").read_text()
-    start = text.index('  id = "N02"\n')
-    end = text.index("y_offset", start)
-    end = text.index("\n", end) + 1
-    text = text[:end] + ('  free = ["dx"]\n\n  [sensors.lines.calibration_values]\n  c2 = -0.003\n  rotation = 0.01\n\n'
-                         '  [sensors.lines.calibration_sigma]\n  dy = 0\n') + text[end:]
-    (folder / "project.toml").write_text(text)
+
+    def edit(document):
+        n02 = next(line for line in document["sensors"][0]["lines"] if line["id"] == "N02")
+        n02.update(free=["dx"], calibration_values={"c2": -0.003, "rotation": 0.01}, calibration_sigma={"dy": 0})
+
+    _edit_toml(folder / "project.toml", edit)
     block = read_project(folder)
     n02 = block.sensors["ads"].lines["N02"]
     assert np.isnan(n02.calibration_sigma[0]) and n02.calibration_sigma[1] == 0.0
