@@ -97,6 +97,11 @@ def _read_sensors(entries: list, at) -> dict:
     result = {}
     for where, table in entries:
         kind = table["type"]
+        misplaced = [k for k in ("aberration", "refraction") if kind == "rpc" and k in table]
+        if misplaced:
+            raise where.key(misplaced[0]).error(
+                f'expected {misplaced[0]} only in a sensor of type = "satellite" (a correction of the rigorous '
+                f'model), found it in a sensor of type = "rpc"')
         values = _SENSOR_TABLES[kind].read(table, where)
         result[values["id"]] = SatelliteSensorSpec(
             id=values["id"], type=kind, correction=values["correction"],
