@@ -67,8 +67,11 @@ def describe(value) -> str:
 
 def bound_text(value) -> str:
     """A bound as a person writes it: ``1e8``, ``1e-30``, ``3600``, ``0.5``."""
-    if isinstance(value, int):
+    if isinstance(value, int) or not math.isfinite(value):
         return str(value)
+    exponent = math.log10(abs(value)) if value else 0.0
+    if abs(exponent) >= 4 and exponent == round(exponent):
+        return f"{'-' if value < 0 else ''}1e{int(exponent)}"
     text = f"{value:g}"
     mantissa, _, exponent = text.partition("e")
     return mantissa if not exponent else f"{mantissa}e{int(exponent)}"
@@ -143,12 +146,12 @@ class Range:
         return inside
 
     def phrase(self, noun: str = "number") -> str:
-        """What the range accepts, in words (``a positive number <= 1e5``)."""
+        """What the range accepts, in words (``a positive number <= 1e5``), without the unit."""
         low, high = self.minimum, self.maximum
         bounded_low, bounded_high = math.isfinite(low), math.isfinite(high)
         span = f"from {bound_text(low)} to {bound_text(high)}"
         if self.zero:
-            return f"a {noun} >= 0 (0 = fixed, or {span})"
+            return f"a {noun} >= 0 (0 = fixed, or {span}{' ' + self.unit if self.unit else ''})"
         if self.positive:
             if bounded_low and low > 0 and bounded_high:
                 return f"a positive {noun} {span}"
@@ -167,7 +170,7 @@ class Range:
 
     def expected(self, noun: str = "number") -> str:
         """:meth:`phrase` with the unit: ``a positive number <= 1e5 (mm)``."""
-        return self.phrase(noun) + (f" ({self.unit})" if self.unit else "")
+        return self.phrase(noun) + (f" ({self.unit})" if self.unit and not self.zero else "")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -195,7 +198,7 @@ class Number(Spec):
         return self.range.expected(self.noun)
 
     def read(self, value, at: KeyPath) -> float:
-        phrase = self.range.phrase(self.noun)
+        phrase = self.range.expected(self.noun)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise at.error(f"expected {phrase}, found {describe(value)}")
         try:
@@ -223,9 +226,9 @@ class Integer(Spec):
 
     def read(self, value, at: KeyPath) -> int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise at.error(f"expected {self.phrase()}, found {describe(value)}")
+            raise at.error(f"expected {self.expected()}, found {describe(value)}")
         if not self.minimum <= value <= self.maximum:
-            raise at.error(f"expected {self.phrase()}, found {describe(value).removeprefix('the integer ')}")
+            raise at.error(f"expected {self.expected()}, found {describe(value).removeprefix('the integer ')}")
         return value
 
 
