@@ -17,6 +17,7 @@ from frame.block import FrameCameraSpec, ImageObservationTable, ImageTable
 from frame.self_calibration import DEGREE_SETS, MIN_DEGREE, model_for
 
 from .navigation import read_attitudes
+from .parts import ImagePart
 from .schema import (
     CAMERA,
     FRAME_FREE,
@@ -39,7 +40,7 @@ PUSHBROOM_REFUSAL = (
 
 
 @dataclass
-class FramePart:
+class FramePart(ImagePart):
     """The frame cameras (id -> :class:`FrameCameraSpec`) and images of a project."""
 
     cameras: dict
@@ -47,28 +48,14 @@ class FramePart:
     lines: np.ndarray  # line of each image in images.csv
     file: str = IMAGES.file
 
-    @property
-    def image_ids(self) -> np.ndarray:
-        return self.images.ids
-
     def observations(self, points, rows: np.ndarray) -> ImageObservationTable:
         """The image points ``rows`` of ``points`` (all of frame images), checked inside their images."""
-        index = points.index_in(self.images.ids, rows)
-        camera_of_image = self.images.camera_ids[index]
+        camera_of_image = self.images.camera_ids[points.index_in(self.images.ids, rows)]
         size = np.zeros((len(rows), 2))
         for camera in self.cameras.values():
             size[camera_of_image == camera.id] = (camera.width, camera.height)
-        col_row = points.col_row[rows]
-        outside = (col_row < -0.5) | (col_row > size - 0.5)
-        bad = np.flatnonzero(outside.any(axis=1))
-        if bad.size:
-            k = bad[0]
-            axis = 0 if outside[k, 0] else 1
-            name = ("col", "row")[axis]
-            raise points.error(
-                f"expected {name} inside the image {str(points.image_ids[rows[k]])!r} of camera "
-                f"{str(camera_of_image[k])!r} (-0.5 <= {name} <= {size[k, axis] - 0.5:g}), found "
-                f"{points.table.cell(name, rows[k])!r}", rows[k], name)
+        points.check_inside(rows, size, lambda k: f"image {str(points.image_ids[rows[k]])!r} of camera "
+                                                  f"{str(camera_of_image[k])!r}")
         return points.take(rows)
 
 

@@ -42,13 +42,14 @@ from ..linescan.calibration import LINE_PARAMETERS, LineCalibration, file_units_
 from ..linescan.sensor import CcdLine, LineSensor, LineTimeTable, row_to_time
 from ..linescan.trajectory import Strip
 from .navigation import read_attitudes
+from .parts import ImagePart
 from .schema import LINE, LINE_TIMES, LINESCAN_SENSOR, PROJECT, STRIPS, TRAJECTORY_CSV, coordinate_cells
 
 __all__ = ["LinescanPart", "read_linescan_part"]
 
 
 @dataclass
-class LinescanPart:
+class LinescanPart(ImagePart):
     """The line sensors, trajectory settings, line images and strips of a project."""
 
     sensors: dict
@@ -58,29 +59,15 @@ class LinescanPart:
     lines: np.ndarray  # line of each image in strips.csv
     file: str = STRIPS.file
 
-    @property
-    def image_ids(self) -> np.ndarray:
-        return self.images.ids
-
     def observations(self, points, rows: np.ndarray) -> ImageObservationTable:
         """The image points ``rows`` of ``points`` (all of line images): col on the detectors, row
         inside the image (``rows`` of strips.csv) and recorded within the strip's trajectory."""
         images, sensors = self.images, self.sensors
         index = points.index_in(images.ids, rows)
-        detectors = np.array([sensors[str(s)].detectors for s in images.sensor_ids])[index]
-        col, row = points.col_row[rows, 0], points.col_row[rows, 1]
-        max_rows = images.rows[index]
-        bad_col = np.flatnonzero((col < -0.5) | (col > detectors - 0.5))
-        if bad_col.size:
-            k = bad_col[0]
-            raise points.error(f"expected col inside the line image (-0.5 <= col <= {detectors[k] - 0.5:g}), "
-                               f"found {points.table.cell('col', rows[k])!r}", rows[k], "col")
-        bad_row = np.flatnonzero((row < -0.5) | ((max_rows > 0) & (row > max_rows - 0.5)))
-        if bad_row.size:
-            k = bad_row[0]
-            limit = f" <= {max_rows[k] - 0.5:g}" if max_rows[k] > 0 else ""
-            raise points.error(f"expected row inside the line image (-0.5 <= row{limit}), found "
-                               f"{points.table.cell('row', rows[k])!r}", rows[k], "row")
+        size = np.column_stack([[sensors[str(s)].detectors for s in images.sensor_ids],
+                                np.where(images.rows > 0, images.rows, np.nan)]).reshape(-1, 2)[index]
+        points.check_inside(rows, size, lambda k: f"line image {str(images.ids[index[k]])!r}")
+        row = points.col_row[rows, 1]
         t = np.empty(len(row))
         for k in np.unique(index):  # loop over images (few), vectorised inside
             sel = index == k
@@ -103,7 +90,7 @@ def read_linescan_part(context) -> LinescanPart:
             'expected object_space = "cartesian" for a pushbroom project: the line-sensor model has no earth-'
             'curvature or refraction corrections, and trajectories in a map CRS are converted to the ENU frame '
             'rigorously; found "map_projection"')
-    sensors = _read_sensors(context.sensors.get("linescan", []), context.at)
+    sensors = _read_sensors(context.sensor_entries("linescan", '"linescan"', STRIPS.file))
     trajectory = _read_trajectory_settings(context.config, context.at)
     images, lines = _read_strips(context.folder, sensors)
     if (context.folder / LINE_TIMES.file).exists():
@@ -112,12 +99,8 @@ def read_linescan_part(context) -> LinescanPart:
     return LinescanPart(sensors, trajectory, images, strips, lines)
 
 
-def _read_sensors(entries: list, at) -> dict:
+def _read_sensors(entries: list) -> dict:
     """``[[sensors]]`` tables of type "linescan" (``entries``: (key path, table) pairs)."""
-    if not entries:
-        raise at.key("sensors").error(
-            'missing required key \'sensors\': expected at least one [[sensors]] table with type = "linescan" '
-            "(the line sensors that strips.csv names)")
     result = {}
     for where, table in entries:
         values = LINESCAN_SENSOR.read(table, where)

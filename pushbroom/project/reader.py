@@ -29,18 +29,17 @@ without their line sensors (``[trajectory]``, ``trajectory.csv``, ``line_times.c
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from frame.block import AdjustmentSettings, FrameBlock, GroundPointTable, ImageObservationTable
+from frame.block import AdjustmentSettings, FrameBlock, GroundPointTable
 from frame.errors import ProjectFormatError
 
 from ..geodesy.block_frame import to_computation_frame, validate_crs
-from .csv_table import CsvTable
 from .frame_reader import PUSHBROOM_REFUSAL, empty_frame_part, read_frame_part
-from .navigation import NavigationMounting, read_navigation
+from .navigation import read_navigation
+from .parts import ImagePoints, ProjectContext
 from .schema import (
     FORMAT_VERSION,
     GROUND_POINTS,
@@ -58,50 +57,9 @@ from .schema import (
 from .toml_file import load_toml
 from .validation import KeyPath, SigmaCells, describe
 
-__all__ = ["read_project", "FORMAT_VERSION", "ProjectContext", "ImagePoints"]
+__all__ = ["read_project", "FORMAT_VERSION"]
 
 PROJECT_FILE = "project.toml"
-
-
-@dataclass(frozen=True)
-class ProjectContext:
-    """What every part reader gets: the folder, the parsed ``project.toml`` and the block-wide settings.
-
-    ``sensors`` holds the ``[[sensors]]`` tables by plugin (``"linescan"``, ``"satellite"``) as
-    (key path, table) pairs, their ``id`` and ``type`` already checked and the ids unique.
-    """
-
-    folder: Path
-    config: dict
-    at: KeyPath
-    crs: str
-    parsed_crs: object
-    object_space: str
-    mounting: NavigationMounting
-    sensors: dict
-
-
-@dataclass(frozen=True)
-class ImagePoints:
-    """The rows of ``image_points.csv`` before they go to the parts that hold their images."""
-
-    table: CsvTable
-    point_ids: np.ndarray
-    image_ids: np.ndarray
-    col_row: np.ndarray
-    sigma_px: np.ndarray
-
-    def error(self, message: str, row: int, column: str) -> ProjectFormatError:
-        return self.table.error(message, row, column)
-
-    def index_in(self, ids: np.ndarray, rows: np.ndarray) -> np.ndarray:
-        """Position in ``ids`` (unique) of the image of each of ``rows`` (all of them in ``ids``)."""
-        order = np.argsort(ids)
-        return order[np.searchsorted(ids[order], self.image_ids[rows])]
-
-    def take(self, rows: np.ndarray) -> ImageObservationTable:
-        return ImageObservationTable(self.point_ids[rows], self.image_ids[rows], self.col_row[rows].reshape(-1, 2),
-                                     self.sigma_px[rows])
 
 
 def read_project(folder):

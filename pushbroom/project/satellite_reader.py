@@ -19,6 +19,7 @@ import numpy as np
 from frame.block import ImageObservationTable
 
 from ..satellite.block import SatelliteImages, SatelliteImageTable, SatelliteSensorSpec
+from .parts import ImagePart
 from .schema import RPC_SENSOR, SATELLITE_IMAGES, SATELLITE_SENSOR
 
 __all__ = ["SatellitePart", "read_satellite_part"]
@@ -27,17 +28,13 @@ _SENSOR_TABLES = {"rpc": RPC_SENSOR, "satellite": SATELLITE_SENSOR}
 
 
 @dataclass
-class SatellitePart:
+class SatellitePart(ImagePart):
     """The satellite sensors and images of a project; :meth:`block_part` adds their image points."""
 
     sensors: dict
     images: SatelliteImageTable
-    lines: np.ndarray
+    lines: np.ndarray  # line of each image in satellite_images.csv
     file: str = SATELLITE_IMAGES.file
-
-    @property
-    def image_ids(self) -> np.ndarray:
-        return self.images.ids
 
     def image_sizes(self) -> np.ndarray:
         """(n, 2) columns and rows of each image; ``nan`` where the model states no size (an RPC
@@ -53,20 +50,9 @@ class SatellitePart:
 
     def observations(self, points, rows: np.ndarray) -> ImageObservationTable:
         """The image points ``rows`` of ``points`` (all of satellite images), checked inside their
-        images (-0.5 .. size - 0.5) where the model gives the size."""
-        index = points.index_in(self.images.ids, rows)
-        size = self.image_sizes()[index]
-        col_row = points.col_row[rows]
-        outside = ((col_row < -0.5) | (col_row > size - 0.5)) & ~np.isnan(size)
-        bad = np.flatnonzero(outside.any(axis=1))
-        if bad.size:
-            k = bad[0]
-            axis = 0 if outside[k, 0] else 1
-            name = ("col", "row")[axis]
-            raise points.error(
-                f"expected {name} inside the satellite image {str(points.image_ids[rows[k]])!r} "
-                f"(-0.5 <= {name} <= {size[k, axis] - 0.5:g}), found {points.table.cell(name, rows[k])!r}",
-                rows[k], name)
+        images: -0.5 .. size - 0.5, the upper bound only where the model gives the size."""
+        points.check_inside(rows, self.image_sizes()[points.index_in(self.images.ids, rows)],
+                            lambda k: f"satellite image {str(points.image_ids[rows[k]])!r}")
         return points.take(rows)
 
     def block_part(self, observations: ImageObservationTable) -> SatelliteImages:
@@ -84,16 +70,12 @@ def read_satellite_part(context) -> SatellitePart:
         raise at.key("adjustment").key("object_space").error(
             'expected object_space = "cartesian" for a project with satellite images: their models map geodetic '
             'coordinates, which the reader converts rigorously; found "map_projection"')
-    sensors = _read_sensors(context.sensors.get("satellite", []), at)
+    sensors = _read_sensors(context.sensor_entries("satellite", '"rpc" or "satellite"', SATELLITE_IMAGES.file))
     return _read_images(context.folder, sensors)
 
 
-def _read_sensors(entries: list, at) -> dict:
+def _read_sensors(entries: list) -> dict:
     """``[[sensors]]`` tables of type "rpc" or "satellite" (``entries``: (key path, table) pairs)."""
-    if not entries:
-        raise at.key("sensors").error(
-            'missing required key \'sensors\': expected at least one [[sensors]] table with type = "rpc" or '
-            '"satellite" (the sensors that satellite_images.csv names)')
     result = {}
     for where, table in entries:
         kind = table["type"]

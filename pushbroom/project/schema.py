@@ -65,7 +65,7 @@ __all__ = [
     "EO_COLUMNS", "EO_SIGMA_COLUMNS", "OPK_COLUMNS", "NAV_COLUMNS", "IMAGES", "GROUND_POINTS", "IMAGE_POINTS", "STRIPS", "TRAJECTORY_CSV",
     "LINE_TIMES", "SATELLITE_IMAGES", "ROLES",
     # sensor model files
-    "MODEL_TYPE_KEY", "FRAME_MODEL", "LINESCAN_MODEL", "RPC_MODEL", "EMPIRICAL_MODELS",
+    "TRAJECTORY_SAMPLES", "MODEL_TYPE_KEY", "FRAME_MODEL", "LINESCAN_MODEL", "RPC_MODEL", "EMPIRICAL_MODELS",
     "SATELLITE_MODEL",
 ]
 
@@ -328,6 +328,17 @@ SATELLITE_IMAGES = CsvSchema("satellite_images.csv", (
 
 # ---------------------------------------------------------------------------------------------
 # sensor model files (docs/ortho.md): one table per ``type``
+
+#: The trajectory samples of a ``type = "linescan"`` model file (and ``out/trajectory.csv``):
+#: ``time`` and the EO in omega, phi, kappa, optional ``strip`` and sigma columns (not used).
+TRAJECTORY_SAMPLES = CsvSchema("trajectory.csv", (
+    Column("strip", IdCells(), required=False),
+    Column("time", NumberCells(TIME_S)),
+    *(Column(c, NumberCells(COORDINATE_M)) for c in "xyz"),
+    *(Column(c, _ANGLE) for c in OPK_COLUMNS),
+    *(Column(f"sigma_{c}", SigmaCells(sigma_range("m" if c in "xyz" else "deg")), required=False)
+      for c in EO_COLUMNS),
+))
 
 MODEL_TYPE_KEY = "type"
 _FILE = String("file name")

@@ -144,11 +144,9 @@ def read_trajectory_samples(path, strip=None, order=3, frame=None):
     from frame.errors import ProjectFormatError
 
     from ...linescan.interpolation import SampledTrajectory
-    from ...project.csv_table import read_csv
-    from ...project.schema import EO_COLUMNS, EO_SIGMA_COLUMNS
+    from ...project.schema import EO_COLUMNS, TRAJECTORY_SAMPLES
 
-    optional = ("strip",) + EO_SIGMA_COLUMNS
-    table = read_csv(path, required=("time",) + EO_COLUMNS, optional=optional)
+    table = TRAJECTORY_SAMPLES.read(path)
     rows = np.arange(len(table))
     if strip is not None:
         if not table.has("strip"):
@@ -156,7 +154,7 @@ def read_trajectory_samples(path, strip=None, order=3, frame=None):
         rows = np.flatnonzero(table.text("strip") == str(strip))
         if rows.size == 0:
             raise ProjectFormatError(f"strip {strip!r} has no samples in this file", path=path, column="strip")
-    times = table.numbers("time")[rows]
+    times = TRAJECTORY_SAMPLES.values(table, "time")[rows]
     bad = np.flatnonzero(np.diff(times) <= 0)
     if bad.size:
         raise table.error(f"expected the sample times to increase strictly, found {times[bad[0] + 1]!r} after "
@@ -164,7 +162,7 @@ def read_trajectory_samples(path, strip=None, order=3, frame=None):
     if len(rows) < order + 1:
         raise ProjectFormatError(f"expected at least {order + 1} samples (Lagrange order {order}), found {len(rows)}",
                                  path=path)
-    eo = np.column_stack([table.numbers(c)[rows] for c in EO_COLUMNS])
+    eo = np.column_stack([TRAJECTORY_SAMPLES.values(table, c)[rows] for c in EO_COLUMNS])
     position, opk = eo[:, :3], np.radians(eo[:, 3:])
     if frame is not None:
         from ...geodesy.attitude import map_opk_to_enu_opk

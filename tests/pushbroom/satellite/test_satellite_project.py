@@ -44,7 +44,7 @@ g2,20.03,10.01,150.0,0.5,0.5,1.0,check
 
 POINTS = """point,image,col,row
 g1,a,100.5,200.0
-g1,b,5000.0,-3.0
+g1,b,5000.0,3.0
 g1,c,10.0,20.0
 t1,a,999.5,799.5
 t1,c,1999.5,2999.5
@@ -113,7 +113,7 @@ def test_satellite_images_alone_are_a_frame_block_with_a_satellite_part(project)
     # every image point of a satellite image, in file order
     obs = sat.observations
     assert list(obs.point_ids) == ["g1", "g1", "g1", "t1", "t1"] and list(obs.image_ids) == ["a", "b", "c", "a", "c"]
-    np.testing.assert_array_equal(obs.col_row[1], [5000.0, -3.0])  # an RPC without a size: no inside check
+    np.testing.assert_array_equal(obs.col_row[1], [5000.0, 3.0])  # an RPC without a size: no upper bound
     np.testing.assert_array_equal(obs.sigma_px, 0.5)
     # ground points in the ENU frame at the block centre, back to the user's longitude, latitude, height
     assert block.computation_frame.kind == "enu"
@@ -248,6 +248,7 @@ def test_a_broken_model_file_is_refused_naming_it(project):
     ("g1,c,10.0,20.0", "g1,c,2000.0,20.0", "col"),     # the DIMAP image has 2000 columns
     ("t1,c,1999.5,2999.5", "t1,c,1999.5,3000", "row"),  # and 3000 rows
     ("t1,a,999.5,799.5", "t1,a,999.5,800", "row"),      # the JSON RPC gives 1000 x 800
+    ("g1,b,5000.0,3.0", "g1,b,5000.0,-3.0", "row"),     # no size in an RPB: only the lower bound
 ])
 def test_image_points_outside_a_satellite_image_are_refused(project, old, new, column):
     _edit(project / "image_points.csv", old, new)
