@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 import pyproj
@@ -37,8 +38,11 @@ __all__ = [
     "WGS84",
     "ecef_from_geodetic",
     "geodetic_from_ecef",
+    "geodetic_from_ecef_sx",
     "enu_from_ecef_rotation",
     "ComputationFrame",
+    "BODY_FIXED",
+    "body_fixed_converter",
 ]
 
 
@@ -146,7 +150,7 @@ def geodetic_from_ecef(xyz_m, ellipsoid: Ellipsoid = WGS84):
     Latitude by fixed-point iteration of tan(lat) = (Z + e^2 N sin(lat)) / p started from
     Bowring's parametric latitude; five iterations reach 1e-15 rad from the surface to
     geostationary height.  Height h = p / cos(lat) - N, or Z / sin(lat) - N (1 - e^2) near
-    the poles.
+    the poles.  :func:`geodetic_from_ecef_sx` is the same formula for CasADi.
 
     Parameters
     ----------
@@ -157,20 +161,35 @@ def geodetic_from_ecef(xyz_m, ellipsoid: Ellipsoid = WGS84):
     lon_deg, lat_deg, h_m : ndarray, shape ``(...)``
     """
     xyz = np.asarray(xyz_m, dtype=float)
-    x, y, z = xyz[..., 0], xyz[..., 1], xyz[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return _geodetic(xyz[..., 0], xyz[..., 1], xyz[..., 2], ellipsoid, _NUMPY_MATH)
+
+
+def geodetic_from_ecef_sx(x, y, z, ellipsoid: Ellipsoid = WGS84):
+    """CasADi form of :func:`geodetic_from_ecef`: (lon deg, lat deg, h m) of SX coordinates."""
+    import casadi as ca
+
+    return _geodetic(x, y, z, ellipsoid, SimpleNamespace(atan2=ca.atan2, sqrt=ca.sqrt, sin=ca.sin, cos=ca.cos,
+                                                         fabs=ca.fabs, where=ca.if_else))
+
+
+_NUMPY_MATH = SimpleNamespace(atan2=np.arctan2, sqrt=np.sqrt, sin=np.sin, cos=np.cos, fabs=np.abs, where=np.where)
+
+
+def _geodetic(x, y, z, ellipsoid: Ellipsoid, m):
+    """The formula of :func:`geodetic_from_ecef` on the functions of ``m`` (numpy or CasADi)."""
     a, b, e2 = ellipsoid.a_m, ellipsoid.b_m, ellipsoid.e2
     ep2 = e2 / (1.0 - e2)
-    p = np.hypot(x, y)
-    beta = np.arctan2(a * z, b * p)
-    lat = np.arctan2(z + ep2 * b * np.sin(beta) ** 3, p - e2 * a * np.cos(beta) ** 3)
+    p = m.sqrt(x * x + y * y)
+    beta = m.atan2(a * z, b * p)
+    lat = m.atan2(z + ep2 * b * m.sin(beta) ** 3, p - e2 * a * m.cos(beta) ** 3)
     for _ in range(5):
-        n = a / np.sqrt(1.0 - e2 * np.sin(lat) ** 2)
-        lat = np.arctan2(z + e2 * n * np.sin(lat), p)
-    n = a / np.sqrt(1.0 - e2 * np.sin(lat) ** 2)
-    cos_lat, sin_lat = np.cos(lat), np.sin(lat)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        h = np.where(np.abs(cos_lat) > 0.1, p / cos_lat - n, z / sin_lat - n * (1.0 - e2))
-    return np.degrees(np.arctan2(y, x)), np.degrees(lat), h
+        n = a / m.sqrt(1.0 - e2 * m.sin(lat) ** 2)
+        lat = m.atan2(z + e2 * n * m.sin(lat), p)
+    n = a / m.sqrt(1.0 - e2 * m.sin(lat) ** 2)
+    cos_lat, sin_lat = m.cos(lat), m.sin(lat)
+    h = m.where(m.fabs(cos_lat) > 0.1, p / cos_lat - n, z / sin_lat - n * (1.0 - e2))
+    return m.atan2(y, x) * (180.0 / np.pi), lat * (180.0 / np.pi), h
 
 
 def enu_from_ecef_rotation(lon_deg, lat_deg):
@@ -400,3 +419,60 @@ def as_triples(values, name):
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise InputError(f"{name}: expected an array of shape (n, 3), found shape {arr.shape}")
     return arr
+
+
+#: the ``--crs`` value that means Cartesian X, Y, Z (m) fixed to the image's own body
+BODY_FIXED = "body-fixed"
+
+
+def body_fixed_converter(crs, ellipsoid: Ellipsoid, body_name: str, is_earth: bool):
+    """Conversions between ground coordinates in ``crs`` and the body-fixed Cartesian frame of a body.
+
+    ``crs`` is :data:`BODY_FIXED` (the identity), any CRS pyproj accepts for the Earth (through
+    :meth:`ComputationFrame.ecef`, geoids included), or a CRS of another body that pyproj knows
+    (``"IAU_2015:49900"`` for Mars ...), whose ellipsoid must be the body's.
+
+    Returns
+    -------
+    to_body, from_body : callables (n, 3) -> (n, 3)
+    geographic : bool
+        Whether the CRS's first two coordinates are angles (degrees).
+    label : str
+    """
+    if isinstance(crs, str) and crs.strip().lower() == BODY_FIXED:
+        identity = lambda xyz: as_triples(xyz, "coords").copy()  # noqa: E731
+        return identity, identity, False, f"{body_name} body-fixed X, Y, Z (m)"
+    parsed = parse_crs(crs)
+    if parsed is None:
+        raise InputError(f'crs: expected "{BODY_FIXED}" or a CRS of {body_name}, found "local"')
+    if is_earth:
+        frame = ComputationFrame.ecef(parsed)
+        return frame.ecef_from_crs, frame.crs_from_ecef, parsed.is_geographic, parsed.name
+    axes = (float(parsed.ellipsoid.semi_major_metre), float(parsed.ellipsoid.semi_minor_metre))
+    if abs(axes[0] - ellipsoid.a_m) > 1.0 or abs(axes[1] - ellipsoid.b_m) > 1.0:
+        raise InputError(f"crs: {parsed.name!r} has the ellipsoid {axes[0]:.1f} x {axes[1]:.1f} m, but the image's "
+                         f"body {body_name!r} has {ellipsoid.a_m:.1f} x {ellipsoid.b_m:.1f} m; give a CRS of that "
+                         f'body or "{BODY_FIXED}"')
+    from pyproj.crs import GeocentricCRS
+
+    geocentric = GeocentricCRS(name=f"{body_name} body-fixed", datum=parsed.datum)
+    three_d = parsed.to_3d()
+    forward = pyproj.Transformer.from_crs(three_d, geocentric, always_xy=True)
+    backward = pyproj.Transformer.from_crs(geocentric, three_d, always_xy=True)
+    angular = any("degree" in (axis.unit_name or "") for axis in three_d.axis_info)
+    # pyproj's always_xy does not recognise every planetary axis name (planetocentric latitude
+    # "U", longitude "V"): find the order from a point at longitude 90, latitude 0.
+    probe = backward.transform(0.0, ellipsoid.a_m, 0.0)
+    swap = angular and abs(probe[1] - 90.0) < abs(probe[0] - 90.0)
+
+    def to_body(coords):
+        c = as_triples(coords, "coords")
+        a, b = (c[:, 1], c[:, 0]) if swap else (c[:, 0], c[:, 1])
+        return np.column_stack(forward.transform(a, b, c[:, 2]))
+
+    def from_body(xyz):
+        x = as_triples(xyz, "xyz")
+        a, b, h = backward.transform(x[:, 0], x[:, 1], x[:, 2])
+        return np.column_stack([b, a, h] if swap else [a, b, h])
+
+    return to_body, from_body, angular, parsed.name
