@@ -46,6 +46,8 @@ class CsvTable:
         Stripped cell texts; an empty cell is ``""``.
     line_numbers : ndarray of int, shape (n,)
         1-based physical line number of every data row.
+    ascii_only : bool
+        The whole file is ASCII (then no cell needs the check for other digits).
     """
 
     path: Path
@@ -53,6 +55,7 @@ class CsvTable:
     header_line: int
     columns: dict
     line_numbers: np.ndarray
+    ascii_only: bool = False
 
     def __len__(self) -> int:
         return len(self.line_numbers)
@@ -103,7 +106,9 @@ class CsvTable:
         if underscore.size:
             row = filled[underscore[0]]
             raise self.error(f"expected a number, found {str(texts[row])!r}", row, name)
-        values[filled] = self._to_float(self._ascii(cells, filled, name), filled, name)
+        if not self.ascii_only:
+            cells = self._ascii(cells, filled, name)
+        values[filled] = self._to_float(cells, filled, name)
         bad = np.flatnonzero(~np.isfinite(values[filled]))
         if bad.size:
             row = filled[bad[0]]
@@ -187,7 +192,7 @@ def read_csv(path, *, required, optional=()) -> CsvTable:
         name, a row with the wrong number of fields, a quoted field spanning lines.
     """
     path = Path(path)
-    numbers, lines = _content_lines(path)
+    numbers, lines, ascii_only = _content_lines(path)
     if not lines:
         raise ProjectFormatError(
             f"expected a header line with the columns {','.join(required)}, found no content",
@@ -200,11 +205,12 @@ def read_csv(path, *, required, optional=()) -> CsvTable:
     body = rows[1:]
     _check_field_counts(path, numbers[1:], body, header)
     columns = _columns(header, body)
-    return CsvTable(path, header, header_line, columns, numbers[1:])
+    return CsvTable(path, header, header_line, columns, numbers[1:], ascii_only)
 
 
 def _content_lines(path: Path):
-    """The non-blank, non-comment lines of ``path`` and their 1-based line numbers."""
+    """The non-blank, non-comment lines of ``path``, their 1-based line numbers, and whether the
+    file is all ASCII."""
     try:
         data = path.read_bytes()
     except FileNotFoundError:
@@ -231,7 +237,7 @@ def _content_lines(path: Path):
         for before, after in zip(bounds[:-1], bounds[1:]):
             kept.extend(lines[before + 1:after])
         lines = kept
-    return numbers, lines
+    return numbers, lines, text.isascii()
 
 
 def _comment_or_blank_lines(text: str, count: int) -> list:

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from frame.block import ImageObservationTable
+
 __all__ = ["SatelliteSensorSpec", "SatelliteImageTable", "SatelliteImages"]
 
 
@@ -62,4 +64,4 @@ class SatelliteImages:
 
     sensors: dict
     images: SatelliteImageTable
-    observations: "frame.block.ImageObservationTable"  # noqa: F821 - a string annotation, never evaluated
+    observations: ImageObservationTable  # the image points of the satellite images

@@ -153,6 +153,14 @@ def test_csv_numbers_are_ascii_decimals(tmp_path, cell):
     assert "ASCII" in str(info.value) or "expected a number" in str(info.value)
 
 
+def test_ids_need_not_be_ascii(tmp_path):
+    path = tmp_path / "t.csv"
+    path.write_text("id,v\nPunkt-Ä,1.5\n点,2e3\n", encoding="utf-8")
+    table = read_csv(path, required=("id", "v"))
+    assert not table.ascii_only and list(table.text("id")) == ["Punkt-Ä", "点"]
+    np.testing.assert_array_equal(NumberCells(Range(-1e8, 1e8)).read(table, "v"), [1.5, 2000.0])
+
+
 def test_csv_cells_out_of_range_name_the_first_bad_line(tmp_path):
     path = tmp_path / "t.csv"
     path.write_text("id,v,s,n\na,1,,3\nb,-1e308,0,4\nc,2,1e7,2.5\n", encoding="utf-8")

@@ -335,3 +335,13 @@ def test_snooping_drops_a_strip_point_that_loses_its_last_rays(folder, tmp_path,
     assert tie in {b["point"] for b in report["blunders"]}
     assert f"\n{tie}," not in (p / "out" / "points.csv").read_text()
     assert f"{tie}: data snooping removed" in capsys.readouterr().out
+
+
+def test_written_project_toml_escapes_what_toml_must_escape(small_sim, tmp_path):
+    """project.toml is written through tomli-w: a name with quotes, a backslash and a new line (which
+    the former hand writer put between bare quotes, giving invalid TOML) reads back unchanged."""
+    from dataclasses import replace
+
+    name = 'ADS "north" \\ block\nsecond line'
+    write_linescan_project(replace(small_sim.block, name=name), tmp_path / "p")
+    assert read_project(tmp_path / "p").name == name
