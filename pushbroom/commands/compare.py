@@ -68,6 +68,9 @@ def _compare(args) -> int:
     if args.local_origin is not None:
         origin = parse_floats(args.local_origin, "--local-origin", 3)
     block = read_project(project)
+    if block.satellite is not None:  # comparing only the other images would hide the satellite ones
+        raise InputError(f"{project}: satellite blocks are read but not yet compared ({len(block.satellite.images)} "
+                         "satellite image(s) in satellite_images.csv)")
     entries = resolve_models(models, block_kind(block))
     out = Path(args.out) if args.out else project / "out" / "compare"
     if args.round_control is not None and not (args.round_control > 0):

@@ -273,9 +273,11 @@ def test_unknown_image_lists_every_image_table(project):
     assert error.line == 3 and error.column == "image" and "satellite_images.csv" in str(error) and "'zz'" in str(error)
 
 
-def test_adjust_refuses_satellite_blocks_for_now(project, capsys):
+def test_adjust_and_compare_refuse_satellite_blocks_for_now(project, capsys):
     assert main(["adjust", str(project), "--quiet"]) == 2
     assert "satellite blocks are read but not yet adjusted" in capsys.readouterr().err
+    assert main(["compare", str(project), "--control-counts", "1"]) == 2
+    assert "satellite blocks are read but not yet compared" in capsys.readouterr().err
     assert not (project / "out").exists()
 
 
