@@ -21,10 +21,15 @@ a rename fails in phase 2 (rare: same folder, same file system), the files alrea
 restored from hard-link (or copy) backups taken just before, so the folder is again as it was.
 Only a crash of the machine in the middle of phase 2 can leave a mixture of old and new files,
 each of them complete.
+
+The files get the permissions of any file a program creates, 0666 less the process's umask
+(0644 with the usual umask 022, 0664 with 002 on a shared server), not the 0600 of
+:func:`tempfile.mkstemp`, whose temporaries become the results.
 """
 
 from __future__ import annotations
 
+import functools
 import os
 import shutil
 import tempfile
@@ -32,7 +37,26 @@ from pathlib import Path
 
 from frame.errors import InputError
 
-__all__ = ["write_files_atomically"]
+__all__ = ["write_files_atomically", "new_file_mode"]
+
+
+@functools.lru_cache(maxsize=None)
+def new_file_mode() -> int:
+    """0666 less the process's umask: the mode a new file of this program gets.
+
+    The umask is read once per process (``os.umask`` can only be read by setting it, which is
+    not safe while other threads create files; Linux states it in /proc/self/status, read first).
+    """
+    try:
+        with open("/proc/self/status", encoding="ascii") as status:
+            for line in status:
+                if line.startswith("Umask:"):
+                    return 0o666 & ~int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
 
 
 def write_files_atomically(out_dir, files: dict) -> list:
@@ -43,7 +67,8 @@ def write_files_atomically(out_dir, files: dict) -> list:
     out_dir : str or Path
         Output folder, created (with its parents) if needed.
     files : dict of str to (str or bytes)
-        File name (a plain name, no folder part) to content; ``str`` is written as UTF-8.
+        File name to content; ``str`` is written as UTF-8.  A name may be a relative path of
+        plain names (``models/a.rpb``): its folders are created below ``out_dir``.
 
     Returns
     -------
@@ -53,7 +78,7 @@ def write_files_atomically(out_dir, files: dict) -> list:
     Raises
     ------
     InputError
-        A file name with a folder part, or a content that is neither ``str`` nor ``bytes``
+        A file name that is empty, absolute or leaves the folder (``..``), or a content that is neither ``str`` nor ``bytes``
         (checked before anything is written).
     OSError, UnicodeEncodeError
         Whatever made the writing fail; the temporaries are removed and the files that existed
@@ -70,15 +95,17 @@ def write_files_atomically(out_dir, files: dict) -> list:
     finally:
         for temporary in temporaries.values():
             _remove_quietly(temporary)
-    _fsync_directory(out_dir)
+    for folder in {(out_dir / name).parent for name in files} | {out_dir}:
+        _fsync_directory(folder)
     return [out_dir / name for name in files]
 
 
 def _check_names_and_contents(files: dict) -> None:
     for name, content in files.items():
-        if not isinstance(name, str) or not name or name in (".", "..") \
-                or Path(name).name != name or "/" in name or "\\" in name:
-            raise InputError(f"files: expected plain file names, found {name!r}")
+        parts = name.split("/") if isinstance(name, str) else []
+        if not parts or any(not part or part in (".", "..") or "\\" in part for part in parts):
+            raise InputError(f"files: expected file names, or relative paths of plain names below the output folder "
+                             f"(models/a.rpb), found {name!r}")
         if not isinstance(content, (str, bytes, bytearray, memoryview)):
             raise InputError(
                 f"files[{name!r}]: expected str or bytes, found {type(content).__name__}")
@@ -87,9 +114,13 @@ def _check_names_and_contents(files: dict) -> None:
 def _write_temporary(out_dir: Path, name: str, content) -> Path:
     """Write ``content`` to a new temporary file beside ``name`` and fsync it."""
     data = content.encode("utf-8") if isinstance(content, str) else bytes(content)
-    descriptor, temporary = tempfile.mkstemp(dir=out_dir, prefix=f".{name}.", suffix=".tmp")
+    target = out_dir / name
+    target.parent.mkdir(parents=True, exist_ok=True)  # a subfolder (models/): created, never removed
+    descriptor, temporary = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
     temporary = Path(temporary)
     try:
+        if hasattr(os, "fchmod"):  # POSIX: the mode of a new file, not mkstemp's 0600
+            os.fchmod(descriptor, new_file_mode())
         with os.fdopen(descriptor, "wb") as stream:
             stream.write(data)
             stream.flush()

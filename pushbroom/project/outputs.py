@@ -17,6 +17,7 @@ import numpy as np
 from frame.bundle import BundleResult
 
 from ..geodesy.block_frame import coordinate_format, eo_to_user, points_to_user
+from .satellite_outputs import satellite_counts, satellite_files, satellite_report, satellite_text, with_satellite_rows
 from .toml_file import toml_text
 
 __all__ = ["report_dict", "result_files", "camera_toml_table", "toml_number"]
@@ -40,6 +41,7 @@ def report_dict(result: BundleResult) -> dict:
             "max_abs": {a: _number(v) for a, v in t["max_abs"].items()},
         }
 
+    satellite_images, satellite_observations = satellite_counts(result)
     return {
         "format": 1,
         "converged": bool(result.converged),
@@ -48,9 +50,9 @@ def report_dict(result: BundleResult) -> dict:
         "sigma0": _number(result.sigma0, 4),
         "redundancy": int(result.redundancy),
         "counts": {
-            "images": int(len(block.images)),
+            "images": int(len(block.images)) + satellite_images,
             "points": int(len(bundle.point_ids) - len(result.dropped_points)),
-            "image_observations": int(np.sum(result.observation_active)),
+            "image_observations": int(np.sum(result.observation_active)) + satellite_observations,
             "control_points": int(len(bundle.control_index)),
             "check_points": int(len(bundle.check_index)),
         },
@@ -62,10 +64,11 @@ def report_dict(result: BundleResult) -> dict:
         ],
         **({"self_calibration": _self_calibration_json(result)} if result.self_calibration else {}),
         **({"excluded_points": excluded_points(result)} if excluded_points(result) else {}),
+        **satellite_report(result),
     }
 
 
-#: Why a point of the input is not in the adjustment (:func:`frame.bundle.build_bundle`).
+#: Why a point of the input is not in the adjustment (:func:`frame.components.assemble`).
 IGNORED_REASON = "seen in fewer than two images and without control coordinates for X, Y and Z"
 
 
@@ -175,22 +178,33 @@ def points_csv(result: BundleResult) -> str:
 
 
 def residuals_csv(result: BundleResult) -> str:
-    group = result.bundle.problem.group("image_points")
-    v = np.where(result.observation_active[:, None], result.residuals_px, np.nan)
-    cols = [list(group.labels["point"]), list(group.labels["image"]), v[:, 0].tolist(), v[:, 1].tolist()]
+    """Residuals of every image observation: frame images, then satellite images."""
+    names = [g.name for g in result.bundle.problem.residual_groups]
     header = ["point", "image", "v_col", "v_row"]
     formats = ["s", "s", "%.4f", "%.4f"]
-    if result.snooping and result.w is not None and result.redundancy_numbers is not None:
-        # One w and one redundancy per image point: its larger |w| component, its mean redundancy.
-        w = result.w[np.arange(len(result.w)), np.nanargmax(np.abs(np.nan_to_num(result.w, nan=0.0)), axis=1)]
-        cols += [np.where(result.observation_active, w, np.nan).tolist(), result.redundancy_numbers.mean(axis=1).tolist()]
+    snooping = result.snooping and (result.w is not None or "image_points" not in names)
+    if snooping:
         header += ["w", "redundancy"]
         formats += ["%.3f", "%.4f"]
     if result.robust_weights is not None:
-        cols.append(result.robust_weights.tolist())
         header.append("weight")
         formats.append("%.4f")
-    return _csv(header, cols, formats)
+    cols = [[] for _ in header]
+    if "image_points" in names:
+        group = result.bundle.problem.group("image_points")
+        v = np.where(result.observation_active[:, None], result.residuals_px, np.nan)
+        cols = [list(group.labels["point"]), list(group.labels["image"]), v[:, 0].tolist(), v[:, 1].tolist()]
+        if snooping:
+            if result.w is not None and result.redundancy_numbers is not None:
+                # One w and one redundancy per image point: its larger |w| component, its mean redundancy.
+                w = result.w[np.arange(len(result.w)), np.nanargmax(np.abs(np.nan_to_num(result.w, nan=0.0)), axis=1)]
+                cols += [np.where(result.observation_active, w, np.nan).tolist(),
+                         result.redundancy_numbers.mean(axis=1).tolist()]
+            else:
+                cols += [[np.nan] * len(v), [np.nan] * len(v)]
+        if result.robust_weights is not None:
+            cols.append(result.robust_weights.tolist())
+    return _csv(header, with_satellite_rows(result, header, cols), formats)
 
 
 def cameras_toml(result: BundleResult) -> str:
@@ -231,6 +245,34 @@ def toml_number(value, decimals: int = 6) -> float:
     return round(float(value), decimals) if np.isfinite(value) else float("nan")
 
 
+#: What a report for a person writes for a value report.json holds as null.
+NOT_AVAILABLE = "n/a"
+
+
+def text_number(value, spec: str = "") -> str:
+    """A number of report.txt: ``format(value, spec)`` when it is finite; ``inf``, ``-inf`` and
+    ``nan`` as such; :data:`NOT_AVAILABLE` for None (a value that report.json holds as null
+    because it is not a finite number)."""
+    if value is None:
+        return NOT_AVAILABLE
+    if isinstance(value, (int, np.integer)):
+        return format(int(value), spec)
+    value = float(value)
+    if np.isnan(value):
+        return "nan"
+    if np.isinf(value):
+        return "inf" if value > 0 else "-inf"
+    return format(value, spec)
+
+
+def _table_cell(value, width: int = 10) -> str:
+    """A cell of a fixed-width table: 4 decimals, or 3 significant digits and an exponent for a
+    value too large for the column (a coordinate of 1e308 must not break the layout)."""
+    if value is not None and np.isfinite(float(value)) and abs(float(value)) >= 10 ** (width - 6):
+        return f"{float(value):{width}.2e}"
+    return text_number(value, ".4f").rjust(width)
+
+
 def summary_text(summary, report: dict) -> str:
     """Convergence, time split, sigma0, counts and image residuals: the head of every report.txt."""
     c = report["counts"]
@@ -240,11 +282,11 @@ def summary_text(summary, report: dict) -> str:
         f"{report['seconds']} s\n"
         f"  time split: jacobian {s['jacobian']:.3f} s, normal equations {s['normal_equations']:.3f} s, "
         f"linear solve {s['linear_solve']:.3f} s\n"
-        f"  sigma0 = {report['sigma0']}  redundancy = {report['redundancy']}\n"
+        f"  sigma0 = {text_number(report['sigma0'])}  redundancy = {report['redundancy']}\n"
         f"  images {c['images']}, points {c['points']}, image observations {c['image_observations']}, "
         f"control points {c['control_points']}, check points {c['check_points']}\n"
-        f"  image residuals: RMSE {report['image_residuals']['rmse_px']} px, "
-        f"max {report['image_residuals']['max_px']} px\n"
+        f"  image residuals: RMSE {text_number(report['image_residuals']['rmse_px'])} px, "
+        f"max {text_number(report['image_residuals']['max_px'])} px\n"
     )
 
 
@@ -252,13 +294,18 @@ def ground_differences_text(report: dict) -> str:
     """The ISPRS 1980 table: RMSE and AVMR per axis at control and check points (m)."""
     lines = ["", "  Differences at ground points (m)",
              f"  {'':10s}{'RMSE X':>10s}{'RMSE Y':>10s}{'RMSE Z':>10s}{'AVMR X':>10s}{'AVMR Y':>10s}{'AVMR Z':>10s}"]
+    missing = False
     for name in ("control", "check"):
         t = report[name]
         if t is None:
             lines.append(f"  {name:10s}{'(none)':>10s}")
             continue
         values = [t["rmse"][a] for a in "xyz"] + [t["max_abs"][a] for a in "xyz"]
-        lines.append(f"  {name:10s}" + "".join(f"{v:10.4f}" for v in values))
+        missing |= any(v is None for v in values)
+        lines.append(f"  {name:10s}" + "".join(_table_cell(v) for v in values))
+    if missing:
+        lines.append(f"  {NOT_AVAILABLE}: not a finite number (an overflow: check the given coordinates); null in "
+                     "report.json")
     return "\n".join(lines) + "\n"
 
 
@@ -266,7 +313,7 @@ def blunders_text(report: dict) -> str:
     """The observations data snooping removed, with their w-test statistics."""
     blunders = report["blunders"]
     lines = ["", f"  Blunders: {len(blunders)}"]
-    lines += [f"    point {item['point']} in image {item['image']}: w = {item['w']}" for item in blunders]
+    lines += [f"    point {item['point']} in image {item['image']}: w = {text_number(item['w'])}" for item in blunders]
     return "\n".join(lines) + "\n"
 
 
@@ -278,7 +325,9 @@ def report_text(result: BundleResult, report: dict) -> str:
     out.write(summary_text(result.summary, report))
     out.write(excluded_points_text(result))
     out.write(ground_differences_text(report))
-    out.write("\n  Interior orientation (mm)\n")
+    out.write(satellite_text(result))
+    if b.camera_ids:
+        out.write("\n  Interior orientation (mm)\n")
     for i, camera_id in enumerate(b.camera_ids):
         f, x0, y0 = result.interior[i]
         sf, sx0, sy0 = result.interior_sigma[i]
@@ -336,4 +385,5 @@ def result_files(result: BundleResult) -> dict:
         "points.csv": points_csv(result),
         "residuals.csv": residuals_csv(result),
         "cameras.toml": cameras_toml(result),
+        **satellite_files(result),
     }

@@ -7,7 +7,9 @@ import os
 import pytest
 
 from frame.errors import InputError
+from helpers.umask import UMASKS, mode, process_umask
 from pushbroom.project import write_files_atomically
+from pushbroom.project.atomic import new_file_mode
 
 
 def listing(folder):
@@ -63,10 +65,22 @@ def test_content_of_wrong_type_is_refused_before_writing(earlier):
     assert contents(earlier) == before
 
 
-@pytest.mark.parametrize("name", ["../evil.txt", "sub/file.csv", "", "..", "."])
-def test_file_names_must_be_plain(earlier, name):
+@pytest.mark.parametrize("name", ["../evil.txt", "sub/../../file.csv", "/etc/file.csv", "a//b", "", "..", ".",
+                                  "models/"])
+def test_file_names_must_stay_below_the_folder(earlier, name):
     with pytest.raises(InputError):
         write_files_atomically(earlier, {name: "x"})
+    assert not (earlier.parent / "evil.txt").exists()
+
+
+def test_files_in_a_subfolder_are_written_with_the_others(earlier):
+    before = contents(earlier)
+    write_files_atomically(earlier, {"report.txt": "new", "models/a.rpb": "rpc a", "models/b.rpb": "rpc b"})
+    assert (earlier / "models" / "a.rpb").read_text() == "rpc a"
+    assert (earlier / "models" / "b.rpb").read_text() == "rpc b"
+    assert (earlier / "report.txt").read_text() == "new"
+    assert sorted(p.name for p in (earlier / "models").iterdir()) == ["a.rpb", "b.rpb"]  # no temporaries left
+    assert set(before) <= set(listing(earlier))
 
 
 def test_failure_while_writing_a_temporary(earlier, monkeypatch):
@@ -118,3 +132,15 @@ def test_failure_of_the_first_rename(earlier, monkeypatch):
     with pytest.raises(PermissionError):
         write_files_atomically(earlier, {"report.json": "new", "points.csv": "new"})
     assert contents(earlier) == before
+
+
+@pytest.mark.parametrize("mask", UMASKS, ids=oct)
+def test_written_files_follow_the_umask(tmp_path, mask):
+    """Issue 11, item 14: the temporaries of mkstemp (0600) became the results."""
+    out = tmp_path / "out"
+    with process_umask(mask) as expected:
+        write_files_atomically(out, {"report.txt": "new\n", "data.bin": b"\x00"})
+        assert new_file_mode() == expected
+    assert {name: mode(out / name) for name in ("report.txt", "data.bin")} == {"report.txt": expected,
+                                                                              "data.bin": expected}
+    assert expected == {0o022: 0o644, 0o007: 0o660}[mask]

@@ -345,3 +345,19 @@ def test_written_project_toml_escapes_what_toml_must_escape(small_sim, tmp_path)
     name = 'ADS "north" \\ block\nsecond line'
     write_linescan_project(replace(small_sim.block, name=name), tmp_path / "p")
     assert read_project(tmp_path / "p").name == name
+
+
+def test_strip_report_formatters_take_inf_and_nan(small_sim):
+    """Issue 11, item 2, for the line-scanner result files."""
+    from pushbroom.linescan.bundle import adjust_linescan_block
+    from pushbroom.project.linescan_outputs import linescan_result_files
+
+    result = adjust_linescan_block(small_sim.block)
+    result.check = {"rmse": {"x": np.inf, "y": 0.1, "z": np.nan}, "max_abs": {"x": 2e300, "y": 0.2, "z": np.nan}}
+    result.sigma0 = np.inf
+    files = linescan_result_files(result)
+    report = json.loads(files["report.json"], parse_constant=lambda token: pytest.fail(f"{token} in report.json"))
+    assert report["check"]["rmse"] == {"x": None, "y": 0.1, "z": None} and report["sigma0"] is None
+    row = next(line for line in files["report.txt"].splitlines() if line.strip().startswith("check"))
+    assert row.split() == ["check", "n/a", "0.1000", "n/a", "2.00e+300", "0.2000", "n/a"]
+    assert "sigma0 = n/a" in files["report.txt"]

@@ -2,12 +2,13 @@
 read alone or beside frame and pushbroom images, their models loaded at the door, and refused
 with file, line and column (or key) when anything is wrong."""
 
-import json
 import shutil
 
 import numpy as np
 import pytest
 from helpers.csv_rows import read_rows, write_rows
+from helpers.satellite_project import DIMAP_POINTS, RPC_POINTS, RPC_SENSOR, SATELLITE_SENSOR, satellite_rpc
+from helpers.satellite_project import write_satellite_project as write_project
 
 from frame.block import FrameBlock
 from frame.errors import InputError, ProjectFormatError
@@ -23,56 +24,13 @@ from pushbroom.simulate.ads_block import AdsBlockSpec, simulate_ads_block
 
 from .test_dimap import write_dimap
 
-TOML = """format = 1
-crs = "EPSG:4979"
-
-[[sensors]]
-id = "pleiades"
-type = "rpc"
-correction = "affine"
-
-[[sensors]]
-id = "spot"
-type = "satellite"
-refraction = false
-"""
-
-GROUND = """point,x,y,z,sigma_x,sigma_y,sigma_z,role
-g1,20.01,10.02,120.0,0.5,0.5,1.0,control
-g2,20.03,10.01,150.0,0.5,0.5,1.0,check
-"""
-
-POINTS = """point,image,col,row
-g1,a,100.5,200.0
-g1,b,5000.0,3.0
-g1,c,10.0,20.0
-t1,a,999.5,799.5
-t1,c,1999.5,2999.5
-"""
-
-
-def _rpc(lon=20.0, lat=10.0):
-    """A plain RPC00B: sample linear in longitude, line in latitude (monomials 1, L, P, H, ...)."""
-    unit = np.eye(20)
-    return dict(line_num=-unit[2], line_den=unit[0], samp_num=unit[1], samp_den=unit[0], line_off=400.0,
-                samp_off=500.0, lat_off=lat, lon_off=lon, height_off=100.0, line_scale=400.0, samp_scale=500.0,
-                lat_scale=0.05, lon_scale=0.05, height_scale=500.0)
+TOML = RPC_SENSOR + SATELLITE_SENSOR
+POINTS = RPC_POINTS + DIMAP_POINTS
 
 
 def write_satellite_project(folder):
     """Two RPC images (JSON with the image size, RPB without) and one DIMAP image, EPSG:4979."""
-    models = folder / "models"
-    models.mkdir(parents=True)
-    rpc = RPC(**_rpc())
-    (models / "a.json").write_text(json.dumps({"RPC": rpc.to_gdal(), "width": 1000, "height": 800}))
-    rpc.replace(samp_off=4000.0).to_rpb(models / "b.RPB")
-    write_dimap(models / "c.xml")
-    (folder / "project.toml").write_text(TOML)
-    (folder / "satellite_images.csv").write_text(
-        "image,sensor,model\na,pleiades,models/a.json\nb,pleiades,models/b.RPB\nc,spot,models/c.xml\n")
-    (folder / "ground_points.csv").write_text(GROUND)
-    (folder / "image_points.csv").write_text(POINTS)
-    return folder
+    return write_project(folder, write_dimap)
 
 
 @pytest.fixture
@@ -239,7 +197,7 @@ def test_a_broken_model_file_is_refused_naming_it(project):
     assert error.line == 3 and error.column == "model" and "b.RPB" in str(error)
     write_dimap(project / "models" / "c.xml", drop="Ephemeris")
     (project / "models" / "b.RPB").unlink()
-    RPC(**_rpc()).to_rpb(project / "models" / "b.RPB")
+    satellite_rpc().to_rpb(project / "models" / "b.RPB")
     error = _error(project)
     assert error.line == 4 and error.column == "model" and "c.xml" in str(error) and "Ephemeris" in str(error)
 
@@ -273,9 +231,7 @@ def test_unknown_image_lists_every_image_table(project):
     assert error.line == 3 and error.column == "image" and "satellite_images.csv" in str(error) and "'zz'" in str(error)
 
 
-def test_adjust_and_compare_refuse_satellite_blocks_for_now(project, capsys):
-    assert main(["adjust", str(project), "--quiet"]) == 2
-    assert "satellite blocks are read but not yet adjusted" in capsys.readouterr().err
+def test_compare_refuses_satellite_blocks_for_now(project, capsys):
     assert main(["compare", str(project), "--control-counts", "1"]) == 2
     assert "satellite blocks are read but not yet compared" in capsys.readouterr().err
     assert not (project / "out").exists()
