@@ -56,9 +56,19 @@ class Corrections:
         return self.aberration or self.light_time or self.refraction
 
 
+#: Lowest height (m) at which the standard atmosphere is evaluated: below any land surface (the
+#: Dead Sea shore is at -430 m); deeper points (heights asked for far inside the body) get the
+#: refraction of this height instead of an exploding pressure.
+LOWEST_ATMOSPHERE_HEIGHT_M = -1000.0
+
+
 def standard_pressure_pa(h_m):
-    """Pressure of the ICAO standard atmosphere (troposphere), p = 101325 (1 - 2.25577e-5 h)^5.25588."""
-    return 101325.0 * np.clip(1.0 - 2.25577e-5 * np.asarray(h_m, dtype=float), 1e-6, None) ** 5.25588
+    """Pressure of the ICAO standard atmosphere (troposphere), p = 101325 (1 - 2.25577e-5 h)^5.25588.
+
+    Heights below :data:`LOWEST_ATMOSPHERE_HEIGHT_M` are taken at that height.
+    """
+    h = np.maximum(np.asarray(h_m, dtype=float), LOWEST_ATMOSPHERE_HEIGHT_M)
+    return 101325.0 * np.clip(1.0 - 2.25577e-5 * h, 1e-6, None) ** 5.25588
 
 
 def refraction_column_m(height_m):

@@ -8,7 +8,8 @@ where it meets it only backwards (s <= 0).
 
 - :class:`Plane`: Z = z of a local Cartesian frame, X = O + s d with s = (z - O_z) / d_z.
 - :class:`EllipsoidHeight`: the geodetic height h above an ellipsoid: the near root of the ray
-  and the ellipsoid of semi-axes (a + h, b + h), refined by Newton steps
+  and the ellipsoid of semi-axes (a + h, b + h) (``behind`` for a height above a sensor whose ray
+  falls: it reaches it only backwards), refined by Newton steps
   ds = (h - h(s)) / (d . up) on the true geodetic height.
 - :class:`DemSurface`: the first intersection with a DEM (:func:`pushbroom.dem.intersect_rays`).
 """
@@ -20,7 +21,7 @@ import numpy as np
 from frame.errors import InputError
 
 from ..geodesy.crs import Ellipsoid, enu_from_ecef_rotation, geodetic_from_ecef
-from .status import BEHIND, MISSED, OK
+from .status import BEHIND, MISSED, NOT_CONVERGED, OK
 
 __all__ = ["Plane", "EllipsoidHeight", "DemSurface"]
 
@@ -52,6 +53,10 @@ class Plane:
         return xyz, status
 
 
+#: How close to the height asked for (m) a point of :class:`EllipsoidHeight` must be to be ``ok``.
+HEIGHT_TOLERANCE_M = 1e-4
+
+
 class EllipsoidHeight:
     """Geodetic height(s) ``h_m`` above ``ellipsoid`` (a number or one per ray)."""
 
@@ -78,18 +83,27 @@ class EllipsoidHeight:
         root = np.sqrt(np.clip(disc, 0, None))
         near = (-qb - root) / (2 * qa)
         far = (-qb + root) / (2 * qa)
-        # from outside (qc > 0) the near root is the visible one; from inside, the only positive one
+        # From outside (qc > 0) the near root is the visible one.  From inside (a sensor below the
+        # height asked for) the positive root is the visible one only for a ray that rises; a
+        # falling ray reaches that height behind the sensor (its forward root lies beyond the
+        # body, through it).
         s = np.where(near > 0, near, far)
-        status = np.where(disc < 0, MISSED, np.where(s > 0, OK, BEHIND)).astype(np.int8)
+        falling_inside = (qc < 0) & (qb < 0)  # qb / 2 = the ray's rate along the surface normal at the origin
+        status = np.where(disc < 0, MISSED, np.where((s > 0) & ~falling_inside, OK, BEHIND)).astype(np.int8)
         for _ in range(self.newton_steps):
             x = origin + s[:, None] * direction
             lon, lat, hk = geodetic_from_ecef(x, self.ellipsoid)
             up = enu_from_ecef_rotation(lon, lat)[:, 2, :]
             with np.errstate(divide="ignore", invalid="ignore"):
                 s = s + (h - hk) / np.sum(direction * up, axis=1)
-        bad = (status != OK) | ~np.isfinite(s)
         status[~np.isfinite(s) & (status == OK)] = MISSED
-        xyz = origin + np.where(bad, np.nan, s)[:, None] * direction
+        # Verified: the point lies ahead of the sensor at the height asked for (Newton steps on the
+        # geodetic height diverge for heights near the body's centre, where it is ill-defined).
+        x = origin + np.where(np.isfinite(s), s, 0.0)[:, None] * direction
+        with np.errstate(invalid="ignore"):
+            wrong = ~(np.abs(geodetic_from_ecef(x, self.ellipsoid)[2] - h) <= HEIGHT_TOLERANCE_M) | ~(s > 0)
+        status[(status == OK) & wrong] = NOT_CONVERGED
+        xyz = origin + np.where(status != OK, np.nan, s)[:, None] * direction
         return xyz, status
 
 
