@@ -255,3 +255,40 @@ def test_the_ground_frame_of_a_satellite_block_is_the_frame_readers(project):
     ecef = ComputationFrame.ecef(crs).ecef_from_crs(np.array([[20.01, 10.02, 120.0], [20.03, 10.01, 150.0]]))
     centre = block.computation_frame.frame_from_ecef_points(ecef.mean(axis=0)[None])
     np.testing.assert_allclose(centre[0, :2], 0.0, atol=1e-6)
+
+
+def test_an_rpc_block_written_as_a_project_folder_is_read_and_adjusted(tmp_path, capsys):
+    """End to end through the door: a simulated block of three RPC images with image-space biases
+    of a few pixels, written as a project folder (RPB files, satellite_images.csv, 4 control
+    points), read by the reader and adjusted by ``pushbroom adjust``: the shifts in
+    out/satellite_images.csv are the simulated biases within 0.05 px."""
+    from helpers.csv_rows import read_rows as rows_of
+
+    from pushbroom.simulate.satellite_block import SatelliteBlockSpec, simulate_satellite_block
+
+    sim = simulate_satellite_block(SatelliteBlockSpec(kind="rpc", correction="shift", noise_px=0.05, seed=4))
+    folder = tmp_path / "rpc_block"
+    (folder / "models").mkdir(parents=True)
+    lines = ["image,sensor,model"]
+    for image_id, rpc in zip(sim.image_ids, sim.models):
+        rpc.to_rpb(folder / "models" / f"{image_id}.RPB")
+        lines.append(f"{image_id},pleiades,models/{image_id}.RPB")
+    (folder / "satellite_images.csv").write_text("\n".join(lines) + "\n")
+    (folder / "project.toml").write_text('format = 1\ncrs = "EPSG:4979"\n[defaults]\nimage_sigma = 0.05\n'
+                                         '[[sensors]]\nid = "pleiades"\ntype = "rpc"\ncorrection = "shift"\n')
+    control = [0, 7, 56, 63]  # the corners of the 8 x 8 grid
+    (folder / "ground_points.csv").write_text("point,x,y,z,sigma_x,sigma_y,sigma_z,role\n" + "".join(
+        f"{sim.point_ids[k]},{sim.geodetic[k, 0]:.10f},{sim.geodetic[k, 1]:.10f},{sim.geodetic[k, 2]:.4f},0.05,0.05,"
+        f"0.05,control\n" for k in control))
+    (folder / "image_points.csv").write_text("point,image,col,row\n" + "".join(
+        f"{p},{i},{c:.6f},{r:.6f}\n" for p, i, c, r in sim.observations))
+    block = read_project(folder)
+    assert len(block.satellite.images) == 3 and len(block.satellite.observations) == len(sim.observations)
+    assert main(["adjust", str(folder), "--quiet"]) == 0, capsys.readouterr().err
+    header, rows = rows_of(folder / "out" / "satellite_images.csv")
+    estimated = {(r[header.index("image")], r[header.index("parameter")]): float(r[header.index("value")])
+                 for r in rows}
+    for image_id, bias in zip(sim.image_ids, sim.truth):
+        assert abs(estimated[(image_id, "a0")] - bias[0]) < 0.05, (image_id, estimated, bias)
+        assert abs(estimated[(image_id, "b0")] - bias[3]) < 0.05, (image_id, estimated, bias)
+    assert all((folder / "out" / "models" / f"{image_id}.rpb").is_file() for image_id in sim.image_ids)
