@@ -5,7 +5,10 @@ valid input at a time: truncation, deleted, duplicated or swapped lines, a numbe
 extreme or malformed one (1e308, -1e308, 1e-320, nan, inf, 0, abc, 0x10, full-width digits,
 twenty nines), a field emptied, garbage and invalid UTF-8 inserted, flipped bytes.  Readers:
 
-- the project reader (``read_project``) on a frame block and a pushbroom (ADS) block;
+- the project reader (``read_project``) on a frame block, a pushbroom (ADS) block and a block of
+  RPC images, where a TOML file is also damaged as a document (a value replaced by one of another
+  type or range, a key deleted or an unknown one added) and any refusal must be a
+  ``ProjectFormatError``;
 - the RPC readers (``read_rpc``) on the model in every text and XML format and a GDAL VRT;
 - the WorldView, DIMAP and CSM ISD readers (``read_satellite_metadata`` and the sensor model it
   builds, as ``pushbroom georef`` does) on the real metadata of ``../shared/data`` (optional
@@ -29,9 +32,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import tomli_w
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
 
 from frame.bal import read_bal, simulate_bal, write_bal
-from frame.errors import InputError
+from frame.errors import InputError, ProjectFormatError
+from helpers.satellite_project import write_satellite_project
 from helpers.shared_data import optional_shared_data
 from helpers.synthetic_rpc import digitalglobe_xml, dimap_xml, gdal_text, gdal_vrt, ikonos_text, json_text, plane_rpc
 from pushbroom.project import read_project
@@ -48,6 +58,9 @@ TIME_BUDGET_S = 45.0
 #: Replacements of a number: extreme, degenerate and malformed values.
 NUMBERS = ["1e308", "-1e308", "1e-320", "nan", "inf", "-inf", "0", "-0", "abc", "0x10", "\uff11\uff12",
            "99999999999999999999", "1e400", "", "1,5", "+", "--1"]
+#: Replacements of a TOML value: other types, extreme numbers and integers, other choices.
+VALUES = [{}, [], "x", "", True, 1e308, -1e308, float("nan"), float("inf"), 10 ** 29, 100000000, -1, 0, 1e-320, 1.5,
+          "\uff11\uff12", [1, 2, 3], [1.0, "a"], [{"a": 1}], {"id": "x"}, "local", "EPSG:4979", "linescan", "rpc"]
 GARBAGE = [b"\x00\xff\xfe", b"\xc3\x28", b"<", b"]]>", b'"', b"{", b"=", b",,,", b"\n\n", b"#", b"\t", b" " * 3]
 
 
@@ -61,6 +74,7 @@ class Target:
     read: object
     cases: int
     valid: bool = True  # False: the undamaged input is refused already (an RPC-only DIMAP file)
+    refusal: type = InputError  # what a refusal must be
 
 
 def _mutate(data: bytes, rng) -> tuple[bytes, str]:
@@ -100,18 +114,50 @@ def _mutate(data: bytes, rng) -> tuple[bytes, str]:
     return data, "unchanged (empty file)"
 
 
+def _mutate_toml(data: bytes, rng) -> tuple[bytes, str]:
+    """A TOML file damaged as a document: a value replaced, a key deleted or an unknown key added."""
+    document = tomllib.loads(data.decode())
+    paths = list(_key_paths(document))
+    path = paths[int(rng.integers(len(paths)))]
+    parent = document
+    for key in path[:-1]:
+        parent = parent[key]
+    value = VALUES[int(rng.integers(len(VALUES)))]
+    kind = rng.random()
+    if kind < 0.15 and isinstance(parent, dict):
+        del parent[path[-1]]
+        description = f"key {path} deleted"
+    elif kind < 0.25 and isinstance(parent, dict):
+        parent["colour"] = value
+        description = f"unknown key colour = {value!r} beside {path}"
+    else:
+        parent[path[-1]] = value
+        description = f"value of {path} -> {value!r}"
+    return tomli_w.dumps(document).encode(), description
+
+
+def _key_paths(document, path=()):
+    """The key path of every value of a parsed TOML document, tables and arrays included."""
+    for key, value in (document.items() if isinstance(document, dict) else enumerate(document)):
+        yield path + (key,)
+        if isinstance(value, (dict, list)):
+            yield from _key_paths(value, path + (key,))
+
+
 def _targets(tmp_path) -> list:
     targets = []
     frame = tmp_path / "frame"
     simulate_frame_block(FrameBlockSpec(strips=2, images_per_strip=3, points_per_image=20, control_points=4,
                                         check_points=2, seed=11), frame)
     targets.append(Target("frame project", frame, ["project.toml", "images.csv", "image_points.csv",
-                                                   "ground_points.csv"], read_project, 160))
+                                                   "ground_points.csv"], read_project, 160,
+                          refusal=ProjectFormatError))
     ads = tmp_path / "ads"
     write_linescan_project(simulate_ads_block(AdsBlockSpec(strips=1, length_m=300.0, tie_spacing_m=150.0,
                                                            check_points=2, seed=5)).block, ads)
     targets.append(Target("pushbroom project", ads, ["project.toml", "strips.csv", "trajectory.csv",
-                                                     "image_points.csv", "ground_points.csv"], read_project, 120))
+                                                     "image_points.csv", "ground_points.csv"], read_project, 120,
+                          refusal=ProjectFormatError))
     rpc = plane_rpc()
     for name, text in (("gdal_rpc.txt", gdal_text(rpc)), ("ikonos_rpc.txt", ikonos_text(rpc)),
                        ("model.rpb", rpb_text(rpc)), ("model.json", json_text(rpc)), ("dimap_rpc.xml", dimap_xml(rpc)),
@@ -146,6 +192,10 @@ def _targets(tmp_path) -> list:
         path.parent.mkdir(exist_ok=True)
         write_bal(path, bal)
         targets.append(Target(f"BAL {name}", path, [name], read_bal, 120))
+    satellite = write_satellite_project(tmp_path / "satellite")  # last: the seeds of the others stay
+    targets.append(Target("satellite project", satellite, ["project.toml", "satellite_images.csv", "image_points.csv",
+                                                           "ground_points.csv", "models/a.json", "models/b.RPB"],
+                          read_project, 120, refusal=ProjectFormatError))
     return targets
 
 
@@ -168,7 +218,10 @@ def _damage(target: Target, work: Path, rng):
     name = target.files[int(rng.integers(len(target.files)))]
     file = work / name if target.path.is_dir() else root
     data = file.read_bytes()
-    if name.endswith(".bz2") and rng.random() < 0.7:  # damage the text inside, or the compressed bytes
+    if name.endswith(".toml") and rng.random() < 0.5:
+        damaged, description = _mutate_toml(data, rng)
+        file.write_bytes(damaged)
+    elif name.endswith(".bz2") and rng.random() < 0.7:  # damage the text inside, or the compressed bytes
         damaged, description = _mutate(bz2.decompress(data), rng)
         file.write_bytes(bz2.compress(damaged))
         description = "inside the bzip2 stream: " + description
@@ -203,6 +256,8 @@ def test_every_damaged_input_is_read_or_refused_naming_the_file(tmp_path):
                 refusals += 1
                 if not any(file in str(exc) for file in target.files):
                     defects.append(f"{where}: the refusal names no file of the input: {exc}")
+                if not isinstance(exc, target.refusal):
+                    defects.append(f"{where}: expected a {target.refusal.__name__}, found {type(exc).__name__}: {exc}")
             except Exception as exc:  # noqa: BLE001 - any other exception is what the test looks for
                 frame = traceback.extract_tb(exc.__traceback__)[-1]
                 defects.append(f"{where}: {type(exc).__name__}: {exc} (at {Path(frame.filename).name}:{frame.lineno})")

@@ -24,7 +24,7 @@ import numpy as np
 
 from frame.errors import ProjectFormatError
 
-__all__ = ["CsvTable", "read_csv"]
+__all__ = ["CsvTable", "read_csv", "check_header"]
 
 _CHUNK = 4096
 _COMMENT_OR_BLANK = re.compile(r"^[ \t\f\v]*(?:#[^\n]*)?$", re.MULTILINE)
@@ -46,6 +46,8 @@ class CsvTable:
         Stripped cell texts; an empty cell is ``""``.
     line_numbers : ndarray of int, shape (n,)
         1-based physical line number of every data row.
+    ascii_only : bool
+        The whole file is ASCII (then no cell needs the check for other digits).
     """
 
     path: Path
@@ -53,6 +55,7 @@ class CsvTable:
     header_line: int
     columns: dict
     line_numbers: np.ndarray
+    ascii_only: bool = False
 
     def __len__(self) -> int:
         return len(self.line_numbers)
@@ -86,8 +89,9 @@ class CsvTable:
         """Column ``name`` as finite floats, shape (n,).
 
         Empty cells become ``nan`` when ``allow_empty`` (the sigma convention's "free") and are
-        refused otherwise.  Text that is not a number, ``nan``, ``inf`` and numbers written with
-        ``_`` digit separators are refused, naming the first offending cell.
+        refused otherwise.  Text that is not a number, ``nan``, ``inf``, numbers written with
+        ``_`` digit separators and digits other than ASCII (full-width ``１２``, Arabic-Indic ...)
+        are refused, naming the first offending cell.
         """
         texts = self.columns[name]
         empty = texts == ""
@@ -102,12 +106,24 @@ class CsvTable:
         if underscore.size:
             row = filled[underscore[0]]
             raise self.error(f"expected a number, found {str(texts[row])!r}", row, name)
+        if not self.ascii_only:
+            cells = self._ascii(cells, filled, name)
         values[filled] = self._to_float(cells, filled, name)
         bad = np.flatnonzero(~np.isfinite(values[filled]))
         if bad.size:
             row = filled[bad[0]]
             raise self.error(f"expected a finite number, found {str(texts[row])!r}", row, name)
         return values
+
+    def _ascii(self, cells: np.ndarray, rows: np.ndarray, name: str) -> np.ndarray:
+        """``cells`` as ASCII bytes; a cell with any other character (full-width or Arabic-Indic
+        digits, which numpy would read as numbers) is refused: numbers are ASCII decimals."""
+        try:
+            return cells.astype(np.bytes_)
+        except UnicodeEncodeError:
+            row = rows[next(k for k, cell in enumerate(cells.tolist()) if not cell.isascii())]
+            raise self.error(f"expected a number in ASCII digits, found {str(self.columns[name][row])!r}",
+                             row, name) from None
 
     def _to_float(self, cells: np.ndarray, rows: np.ndarray, name: str) -> np.ndarray:
         """Convert ``cells`` at once; on failure find the first cell numpy cannot convert."""
@@ -127,7 +143,7 @@ class CsvTable:
                     np.array([cell]).astype(np.float64)
                 except ValueError:
                     row = rows[start + k]
-                    raise self.error(f"expected a number, found {str(cell)!r}", row, name) from None
+                    raise self.error(f"expected a number, found {self.cell(name, row)!r}", row, name) from None
         raise AssertionError("unreachable: a conversion failed but no cell fails alone")
 
     def check_unique(self, *names: str, what: str) -> None:
@@ -176,7 +192,7 @@ def read_csv(path, *, required, optional=()) -> CsvTable:
         name, a row with the wrong number of fields, a quoted field spanning lines.
     """
     path = Path(path)
-    numbers, lines = _content_lines(path)
+    numbers, lines, ascii_only = _content_lines(path)
     if not lines:
         raise ProjectFormatError(
             f"expected a header line with the columns {','.join(required)}, found no content",
@@ -185,15 +201,16 @@ def read_csv(path, *, required, optional=()) -> CsvTable:
     rows = _parse_rows(path, numbers, lines)
     header = tuple(name.strip() for name in rows[0])
     header_line = int(numbers[0])
-    _check_header(path, header_line, header, tuple(required), tuple(optional))
+    check_header(path, header_line, header, tuple(required), tuple(optional))
     body = rows[1:]
     _check_field_counts(path, numbers[1:], body, header)
     columns = _columns(header, body)
-    return CsvTable(path, header, header_line, columns, numbers[1:])
+    return CsvTable(path, header, header_line, columns, numbers[1:], ascii_only)
 
 
 def _content_lines(path: Path):
-    """The non-blank, non-comment lines of ``path`` and their 1-based line numbers."""
+    """The non-blank, non-comment lines of ``path``, their 1-based line numbers, and whether the
+    file is all ASCII."""
     try:
         data = path.read_bytes()
     except FileNotFoundError:
@@ -220,7 +237,7 @@ def _content_lines(path: Path):
         for before, after in zip(bounds[:-1], bounds[1:]):
             kept.extend(lines[before + 1:after])
         lines = kept
-    return numbers, lines
+    return numbers, lines, text.isascii()
 
 
 def _comment_or_blank_lines(text: str, count: int) -> list:
@@ -271,7 +288,7 @@ def _raise_multiline_record(path: Path, numbers: list, lines: list):
     )
 
 
-def _check_header(path: Path, line: int, header: tuple, required: tuple, optional: tuple):
+def check_header(path: Path, line: int, header: tuple, required: tuple, optional: tuple):
     """Refuse empty, repeated, unknown and missing column names."""
     found = ",".join(header)
     allowed = required + optional
