@@ -111,6 +111,11 @@ class ImageTable:
         Metres, sigma convention of the module.
     opk_sigma_rad : ndarray, shape (n, 3)
         Radians, sigma convention of the module.
+    position_covariance : ndarray, shape (n, 3, 3), or None
+        m^2: the full covariance of a GNSS position whose components are correlated (all nan
+        for an image without one).  Only the weighted coordinates (sigma > 0) take part: their
+        variances must be the squares of ``position_sigma``, and a coordinate that is free or
+        fixed must not be correlated with another (0 or nan off the diagonal).
     """
 
     ids: np.ndarray
@@ -119,6 +124,7 @@ class ImageTable:
     opk_rad: np.ndarray
     position_sigma: np.ndarray
     opk_sigma_rad: np.ndarray
+    position_covariance: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.ids)
@@ -130,12 +136,16 @@ class GroundPointTable:
 
     ``sigma`` (metres, shape (n, 3)) follows the sigma convention; for check points it is
     kept for the record but the coordinates are withheld from the adjustment.
+    ``covariance`` (m^2, shape (n, 3, 3), optional) is the full covariance of control
+    coordinates that are correlated (all nan for a point without one), under the rules of
+    ``ImageTable.position_covariance``.
     """
 
     ids: np.ndarray
     xyz: np.ndarray
     sigma: np.ndarray
     role: np.ndarray
+    covariance: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.ids)

@@ -3,7 +3,9 @@
 Observation groups (course chapter):
 
 - ``image_points`` (P1): collinearity of every measured image point, sigma in px converted to mm;
-- ``eo_observations`` (P2): GNSS/IMU observations of perspective centres and omega, phi, kappa;
+- ``eo_observations`` (P2): GNSS/IMU observations of perspective centres and omega, phi, kappa
+  (a 6 x 6 covariance block per image when GNSS positions are correlated: the position block
+  given, the attitude block diagonal);
 - ``control_points`` (P3): weighted observations of control point coordinates;
 - ``interior_observations``: weighted observations of (f, x0, y0), the second algorithm of the
   ISPRS 1980 paper (camera parameters as observations);
@@ -42,7 +44,8 @@ from .adjustment.statistics import difference_table
 from .block import FrameBlock
 from .bundle_residuals import frame_collinearity_ap_kind, frame_collinearity_kind
 from .camera import FrameCamera
-from .components import IntersectionRays, ImageComponent, assemble, positions_of, refuse_without_observations, sigma_parts
+from .components import (IntersectionRays, ImageComponent, assemble, positions_of, prior_covariance,
+                         refuse_without_observations, sigma_parts)
 from .errors import InputError, NotSolvableError
 from .rotation import opk_from_rotation, rotation_from_rotvec
 from .self_calibration.analysis import self_calibration_analysis
@@ -241,10 +244,29 @@ class FrameImages(ImageComponent):
         # P2: GNSS/IMU exterior orientation observations.
         observed_eo = np.flatnonzero(np.any(np.isfinite(self.eo_prior), axis=1))
         if len(observed_eo):
+            covariance = self.eo_covariance(observed_eo)
             problem.add_residual_group(ResidualGroup(
                 "eo_observations", pose_prior_kind(), ["eo"], [observed_eo],
-                np.hstack([images.position, images.opk_rad])[observed_eo], self.eo_prior[observed_eo],
+                np.hstack([images.position, images.opk_rad])[observed_eo],
+                self.eo_prior[observed_eo] if covariance is None else None, covariance=covariance,
                 labels={"image": np.asarray(images.ids, dtype=str)[observed_eo]}))
+
+    def eo_covariance(self, rows):
+        """6 x 6 covariance blocks of the GNSS/IMU observations of images ``rows``, or None.
+
+        The position block is the given 3 x 3 covariance of correlated GNSS positions
+        (``ImageTable.position_covariance``, :func:`frame.components.prior_covariance`), the
+        attitude block diagonal; None when no position is correlated (the sigmas say everything).
+        """
+        given = self.block.images.position_covariance
+        position = prior_covariance(self.eo_prior[rows, :3], None if given is None else np.asarray(given)[rows],
+                                    np.asarray(self.block.images.ids, dtype=str)[rows], "image")
+        if position is None:
+            return None
+        covariance = np.zeros((len(rows), 6, 6))
+        covariance[:, :3, :3] = position
+        covariance[:, np.arange(3, 6), np.arange(3, 6)] = self.eo_prior[rows, 3:] ** 2
+        return covariance
 
     def add_constraints(self, problem):
         camera_ids = self.camera_ids

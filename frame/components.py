@@ -6,7 +6,8 @@ A block's least-squares problem is assembled from
   then tie points in order of appearance), the rule that keeps a point only when it is seen in at
   least two images or all of its X, Y and Z are control coordinates (the observations of the other
   points are ignored), the eliminated parameter set ``points`` and the group ``control_points``
-  (the course chapter's P3);
+  (the course chapter's P3; with a 3 x 3 covariance block for a point whose control coordinates
+  are correlated, :func:`prior_covariance`);
 - image components (:class:`ImageComponent`): frame images (:class:`frame.bundle.FrameImages`:
   exterior orientation, GNSS/IMU, interior orientation, self-calibration), pushbroom strips
   (:mod:`pushbroom.linescan.bundle`), satellite images (:mod:`pushbroom.satellite.adjustment`).
@@ -31,7 +32,7 @@ from .adjustment.problem import ParameterSet, Problem, ResidualGroup
 from .errors import InputError, NotSolvableError
 from .intersection import intersect_points
 
-__all__ = ["sigma_parts", "positions_of", "refuse_without_observations", "IntersectionRays", "ImageComponent",
+__all__ = ["sigma_parts", "prior_covariance", "positions_of", "refuse_without_observations", "IntersectionRays", "ImageComponent",
            "BlockPoints", "Assembly", "assemble", "rays_as_focal_planes"]
 
 
@@ -41,6 +42,69 @@ def sigma_parts(sigma: np.ndarray):
     free = ~(sigma == 0)
     prior = np.where(sigma > 0, sigma, np.inf)
     return free, prior
+
+
+def prior_covariance(prior: np.ndarray, given, ids, what: str):
+    """Covariance blocks of weighted observations: the prior sigmas with the given correlated blocks.
+
+    C = diag(prior^2) (inf for components without an observation), with the block of the weighted
+    components replaced by the given covariance where an observation has one.
+
+    Parameters
+    ----------
+    prior : ndarray, shape (n, m)
+        Sigmas of weighted components, inf elsewhere (:func:`sigma_parts`).
+    given : ndarray, shape (n, m, m), or None
+        Covariances (all nan for an observation without one).  Where given, the variances of the
+        weighted components must be the squares of ``prior`` (relative 1e-9), and a component that
+        is not weighted must not be correlated with another (0 or nan off the diagonal).
+    ids : sequence of str
+        Names of the observations, for messages.
+    what : str
+        What they are (``"ground point"``, ``"image"``), and where the covariance comes from.
+
+    Returns
+    -------
+    ndarray (n, m, m), or None when no given block correlates two weighted components (the
+    sigmas alone say everything: the uncorrelated path, unchanged).
+
+    Raises
+    ------
+    InputError
+        Naming the observation, the components and the values found.
+    """
+    if given is None:
+        return None
+    prior = np.asarray(prior, dtype=float)
+    n, m = prior.shape
+    given = np.asarray(given, dtype=float)
+    if given.shape != (n, m, m):
+        raise InputError(f"{what} covariance: expected shape ({n}, {m}, {m}), found {given.shape}")
+    has = np.any(np.isfinite(given), axis=(1, 2))
+    weighted = np.isfinite(prior)
+    both = weighted[:, :, None] & weighted[:, None, :]
+    off = ~np.eye(m, dtype=bool)
+    axes = "XYZ" if m == 3 else [str(i) for i in range(m)]
+    variance = np.einsum("nii->ni", given)
+    wrong = has[:, None] & weighted & ~(np.abs(variance - prior**2) <= 1e-9 * prior**2)
+    if wrong.any():
+        j, i = np.argwhere(wrong)[0]
+        raise InputError(f"{what} {ids[j]}: the covariance gives the variance {variance[j, i]:.6g} m^2 for {axes[i]}, "
+                         f"expected the square of its sigma {prior[j, i]:.6g} m ({prior[j, i] ** 2:.6g} m^2)")
+    loose = has[:, None, None] & off & ~both & ~((given == 0) | np.isnan(given))
+    if loose.any():
+        j, a, b = np.argwhere(loose)[0]
+        free = b if weighted[j, a] else a
+        raise InputError(f"{what} {ids[j]}: {axes[free]} has no observation (sigma empty or 0) but the covariance "
+                         f"correlates {axes[a]} with {axes[b]} ({given[j, a, b]:.6g} m^2); expected 0 or nothing")
+    correlated = has & np.any(both & off & (given != 0) & np.isfinite(given), axis=(1, 2))
+    if not correlated.any():
+        return None
+    out = np.zeros((n, m, m))
+    out[:, np.arange(m), np.arange(m)] = prior**2
+    rows = np.flatnonzero(correlated)
+    out[rows] = np.where(both[rows], given[rows], out[rows])
+    return out
 
 
 def positions_of(ids, wanted, what: str) -> np.ndarray:
@@ -187,6 +251,9 @@ class BlockPoints:
         Every point of the problem, ``role`` "control", "check" or "tie".
     control_sigma : ndarray (n, 3)
         Sigma convention of the control coordinates (nan for the other points).
+    control_covariance : ndarray (n, 3, 3), or None
+        The given covariances of correlated control coordinates (nan for the other points),
+        ``GroundPointTable.covariance``.
     given_xyz : ndarray (n, 3)
         The coordinates of ground points (control and check), nan for tie points.
     ignored : list of str
@@ -198,6 +265,7 @@ class BlockPoints:
     control_sigma: np.ndarray
     given_xyz: np.ndarray
     ignored: list = field(default_factory=list)
+    control_covariance: np.ndarray | None = None
 
     @property
     def control_index(self) -> np.ndarray:
@@ -231,7 +299,7 @@ class Assembly:
 
 
 def _block_points(ground_points, observed: list):
-    """Point ids, roles, control sigmas of all points, and each observation's point index."""
+    """Point ids, roles, control sigmas and covariances of all points, and each observation's point index."""
     gp_ids = np.asarray(ground_points.ids, dtype=str)
     every = np.concatenate([np.asarray(o, dtype=str) for o in observed]) if observed else np.zeros(0, str)
     unique, first = np.unique(every, return_index=True)
@@ -244,7 +312,12 @@ def _block_points(ground_points, observed: list):
     control_sigma[: len(gp_ids)] = np.where(control[:, None], ground_points.sigma, np.nan)
     given = np.full((len(all_ids), 3), np.nan)
     given[: len(gp_ids)] = ground_points.xyz
-    return all_ids, roles, control_sigma, given, positions_of(all_ids, every, "point")
+    covariance = getattr(ground_points, "covariance", None)
+    if covariance is not None:
+        covariance_given = np.asarray(covariance, dtype=float).reshape(len(gp_ids), 3, 3)
+        covariance = np.full((len(all_ids), 3, 3), np.nan)
+        covariance[: len(gp_ids)] = np.where(control[:, None, None], covariance_given, np.nan)
+    return all_ids, roles, control_sigma, covariance, given, positions_of(all_ids, every, "point")
 
 
 def assemble(ground_points, components: list, *, failure_note: str = "the approximate orientation") -> Assembly:
@@ -256,7 +329,7 @@ def assemble(ground_points, components: list, *, failure_note: str = "the approx
         No usable observation at all, or points the rays cannot intersect (parallel, behind).
     """
     observed = [np.asarray(c.observed_point_ids(), dtype=str) for c in components]
-    all_ids, roles, control_sigma, given, obs_point = _block_points(ground_points, observed)
+    all_ids, roles, control_sigma, control_covariance, given, obs_point = _block_points(ground_points, observed)
     rays = np.bincount(obs_point, minlength=len(all_ids))
     fully_observed = np.all(np.isfinite(control_sigma) & (control_sigma >= 0), axis=1)
     usable = (rays >= 2) | fully_observed
@@ -266,7 +339,8 @@ def assemble(ground_points, components: list, *, failure_note: str = "the approx
                                 " and ".join(sorted({c.observations_file for c in components})) or "the block")
     used = usable & ((rays > 0) | fully_observed)
     new_index = np.cumsum(used) - 1
-    points = BlockPoints(all_ids[used], roles[used], control_sigma[used], given[used], ignored)
+    points = BlockPoints(all_ids[used], roles[used], control_sigma[used], given[used], ignored,
+                         None if control_covariance is None else control_covariance[used])
     bounds = np.cumsum([0] + [len(o) for o in observed])
     keep = [keep_all[a:b] for a, b in zip(bounds[:-1], bounds[1:])]
     point_index = [new_index[obs_point[a:b][k]] for a, b, k in zip(bounds[:-1], bounds[1:], keep)]
@@ -281,9 +355,14 @@ def assemble(ground_points, components: list, *, failure_note: str = "the approx
         component.add_observations(problem, points, index)
     observed_points = np.flatnonzero(np.any(np.isfinite(point_prior), axis=1))
     if len(observed_points):
+        covariance = prior_covariance(
+            point_prior[observed_points],
+            None if points.control_covariance is None else points.control_covariance[observed_points],
+            points.ids[observed_points], "ground point")
         problem.add_residual_group(ResidualGroup(
             "control_points", euclidean_prior_kind(3), ["points"], [observed_points], xyz[observed_points],
-            point_prior[observed_points], labels={"point": points.ids[observed_points]}))
+            point_prior[observed_points] if covariance is None else None, covariance=covariance,
+            labels={"point": points.ids[observed_points]}))
     for component in components:
         component.add_constraints(problem)
     return Assembly(problem, points, list(components), keep, point_index)

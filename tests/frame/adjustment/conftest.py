@@ -14,6 +14,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from frame.adjustment.manifolds import Euclidean
+from frame.adjustment.priors import euclidean_prior_kind
 from frame.adjustment.problem import ParameterSet, Problem, ResidualGroup
 from frame.bundle import build_bundle
 from pushbroom.project.reader import read_project
@@ -73,6 +75,76 @@ def two_camera_problem(bundle, interior_free=True):
                 labels=group.labels, robust=group.robust,
             )
         problem.add_residual_group(group)
+    return problem
+
+
+def two_point_sets_problem(bundle):
+    """The bundle's problem with its points in two eliminated sets: ground points and tie points.
+
+    The image points split into one group per set and the control points read the ground set:
+    the same least-squares problem, partitioned differently (every group touches one eliminated
+    set), so every estimate and statistic must equal that of the one-set problem.
+    """
+    old = bundle.problem
+    points = old.parameter_sets["points"]
+    ground = np.flatnonzero(np.isin(bundle.point_role, ["control", "check"]))
+    tie = np.flatnonzero(bundle.point_role == "tie")
+    new_index = np.empty(len(points), dtype=np.int64)
+    new_index[ground] = np.arange(len(ground))
+    new_index[tie] = np.arange(len(tie))
+    problem = Problem()
+    for name, pset in old.parameter_sets.items():
+        if name != "points":
+            problem.add_parameter_set(pset)
+    for name, rows in (("ground_points", ground), ("tie_points", tie)):
+        problem.add_parameter_set(ParameterSet(name, points.manifold, points.values[rows], points.free[rows],
+                                               eliminate=True, ids=np.asarray(points.ids)[rows]))
+    is_ground = np.zeros(len(points), dtype=bool)
+    is_ground[ground] = True
+    for group in old.residual_groups:
+        if "points" not in group.parameter_sets:
+            problem.add_residual_group(group)
+            continue
+        position = group.parameter_sets.index("points")
+        point = group.indices[position]
+        for name, keep in (("ground_points", is_ground[point]), ("tie_points", ~is_ground[point])):
+            if not keep.any():
+                continue
+            sets = [name if s == "points" else s for s in group.parameter_sets]
+            indices = [new_index[i[keep]] if p == position else i[keep] for p, i in enumerate(group.indices)]
+            problem.add_residual_group(ResidualGroup(
+                f"{group.name}@{name}", group.kind, sets, indices, group.data[keep], group.sigma[keep],
+                labels=None, robust=group.robust))
+    return problem
+
+
+def _offset_kind():
+    from frame.adjustment.manifolds import Euclidean, PoseOPK
+    from frame.adjustment.problem import ResidualKind, residual_kind
+
+    return residual_kind(("test_offset_of_two_images",), lambda: ResidualKind(
+        "test_offset_of_two_images", [PoseOPK(), Euclidean(2)], 2,
+        lambda blocks, data: blocks[0][0:2] + blocks[1] - data))
+
+
+def nuisance_problem(problem):
+    """``problem`` with a second eliminated set of 2-D nuisance blocks, each shared by two images.
+
+    Observations r = (X_c, Y_c)(eo) + o - l couple every pair of images through its block o (a
+    Schur term between different EO nodes), and a weighted observation of o keeps V regular:
+    an eliminated set of another dimension (2) beside the points (3).
+    """
+    eo = problem.parameter_sets["eo"]
+    n_blocks = (len(eo) + 1) // 2
+    rng = np.random.default_rng(11)
+    problem.add_parameter_set(ParameterSet("offsets", Euclidean(2), rng.normal(scale=0.1, size=(n_blocks, 2)),
+                                           eliminate=True))
+    images = np.arange(len(eo))
+    observed = eo.values[:, 0:2] + rng.normal(scale=0.05, size=(len(eo), 2))
+    problem.add_residual_group(ResidualGroup("image_offsets", _offset_kind(), ["eo", "offsets"],
+                                             [images, images // 2], observed, 0.05))
+    problem.add_residual_group(ResidualGroup("offset_prior", euclidean_prior_kind(2), ["offsets"],
+                                             [np.arange(n_blocks)], np.zeros((n_blocks, 2)), 0.2))
     return problem
 
 
@@ -181,5 +253,7 @@ def dense():
         damped_step=dense_damped_step,
         inverse=dense_inverse,
         two_camera_problem=two_camera_problem,
+        two_point_sets_problem=two_point_sets_problem,
+        nuisance_problem=nuisance_problem,
         fix_some_coordinates=fix_some_coordinates,
     )

@@ -34,18 +34,19 @@ def test_cofactors_and_redundancy_numbers_equal_the_dense_inverse(case, path, sm
     ref = dense.system(structure, lin)
     q_dense = dense.inverse(ref)
     q = cofactors(structure, lin, "scipy")
-    (points_set,) = structure.eliminated_sets
-    n_r, d = structure.n_reduced, points_set.dim
+    n_r = structure.n_reduced
     scale = np.abs(q_dense).max()
     np.testing.assert_allclose(q.reduced, q_dense[:n_r, :n_r], rtol=0, atol=1e-9 * scale)
-    point_cols = n_r + np.arange(points_set.size)[:, None] * d + np.arange(d)
-    expected_pp = q_dense[point_cols[:, :, None], point_cols[:, None, :]]
-    np.testing.assert_allclose(q.points, expected_pp, rtol=0, atol=1e-9 * scale)
-    for sa, (points, nodes) in enumerate(points_set.incidences):
-        k = structure.reduced_sets[sa].tangent_dim
-        rows = structure.node_offsets(sa, nodes)[:, None] + np.arange(k)
-        expected = q_dense[rows[:, :, None], point_cols[points][:, None, :]]
-        np.testing.assert_allclose(q.cross_incidence[0][sa], expected, rtol=0, atol=1e-9 * scale)
+    for e, eliminated in enumerate(structure.eliminated_sets):  # every eliminated set: its blocks and cross terms
+        d = eliminated.dim
+        point_cols = ref.eliminated_offsets[e] + np.arange(eliminated.size)[:, None] * d + np.arange(d)
+        expected_pp = q_dense[point_cols[:, :, None], point_cols[:, None, :]]
+        np.testing.assert_allclose(q.eliminated_blocks[e], expected_pp, rtol=0, atol=1e-9 * scale)
+        for sa, (points, nodes) in enumerate(eliminated.incidences):
+            k = structure.reduced_sets[sa].tangent_dim
+            rows = structure.node_offsets(sa, nodes)[:, None] + np.arange(k)
+            expected = q_dense[rows[:, :, None], point_cols[points][:, None, :]]
+            np.testing.assert_allclose(q.cross_incidence[e][sa], expected, rtol=0, atol=1e-9 * scale)
 
     projected = np.einsum("ij,jk,ik->i", ref.J, q_dense, ref.J)
     for g, group in enumerate(problem.residual_groups):
@@ -53,7 +54,7 @@ def test_cofactors_and_redundancy_numbers_equal_the_dense_inverse(case, path, sm
         expected = np.clip(1.0 - projected[ref.group_rows[g]].reshape(r.shape), 0.0, 1.0)
         expected = np.where(group.active[:, None], expected, 0.0)
         np.testing.assert_allclose(r, expected, rtol=0, atol=1e-9)
-    image = [g for g, group in enumerate(problem.residual_groups) if group.name == "image_points"][0]
+    image = [g for g, group in enumerate(problem.residual_groups) if group.name.startswith("image_points")][0]
     r = redundancy_numbers(structure, lin, q, image)
     assert 0.05 < r.mean() < 0.95  # the test looks at non-trivial redundancy numbers
 

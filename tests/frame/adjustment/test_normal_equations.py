@@ -42,10 +42,15 @@ def _problem(case, small_bundle, dense):
             ResidualGroup("baselines", _baseline_kind(), ["eo", "eo"], [a, b], np.zeros((len(a), 3)), 0.1)
         )
         return problem
+    if case == "two_eliminated_point_sets":
+        return dense.two_point_sets_problem(small_bundle)
+    if case == "eliminated_nuisance_blocks":
+        return dense.nuisance_problem(dense.fix_some_coordinates(small_bundle.problem))
     raise AssertionError(case)
 
 
-CASES = ["default", "interior_free_two_cameras", "fixed_coordinates", "two_inputs_in_one_set"]
+CASES = ["default", "interior_free_two_cameras", "fixed_coordinates", "two_inputs_in_one_set",
+         "two_eliminated_point_sets", "eliminated_nuisance_blocks"]
 
 
 def _solve_capturing(system, damping):
