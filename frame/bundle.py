@@ -35,14 +35,14 @@ import numpy as np
 from .adjustment.covariance import MAX_DENSE_REDUCED, cofactors
 from .adjustment.manifolds import Euclidean, PoseOPK
 from .adjustment.normal_equations import Linearization, NormalEquationStructure
-from .adjustment.priors import euclidean_prior_kind, pose_prior_kind
+from .adjustment.priors import POSE_PRIOR_DATA, euclidean_prior_kind, pose_prior_kind
 from .adjustment.problem import ParameterSet, Problem, ResidualGroup
 from .adjustment.reliability import redundancy_numbers, w_statistics
 from .adjustment.robust import RobustWeighting
 from .adjustment.solver import SolverOptions, solve
 from .adjustment.statistics import difference_table
 from .block import FrameBlock
-from .bundle_residuals import frame_collinearity_ap_kind, frame_collinearity_kind
+from .bundle_residuals import COLLINEARITY_DATA, ap_data, frame_collinearity_ap_kind, frame_collinearity_kind
 from .camera import FrameCamera
 from .components import (IntersectionRays, ImageComponent, assemble, positions_of, prior_covariance,
                          refuse_without_observations, sigma_parts)
@@ -231,12 +231,13 @@ class FrameImages(ImageComponent):
             kind = frame_collinearity_ap_kind(self.distinct, self.ap_size)
             sets = ["eo", "interior", "self_calibration", "points"]
             indices = [self.obs_image, self.obs_camera, self.obs_camera, point_index]
-            data = np.hstack([self.xy_mm, format_data[self.obs_camera], selector[self.obs_camera]])
+            data = ap_data(self.distinct).pack(len(point_index), xy=self.xy_mm, geometry=format_data[self.obs_camera],
+                                               selector=selector[self.obs_camera])
         else:
             kind = frame_collinearity_kind()
             sets = ["eo", "interior", "points"]
             indices = [self.obs_image, self.obs_camera, point_index]
-            data = self.xy_mm
+            data = COLLINEARITY_DATA.pack(len(point_index), xy=self.xy_mm)
         problem.add_residual_group(ResidualGroup(
             "image_points", kind, sets, indices, data, self.sigma_mm,
             labels={"point": points.ids[point_index], "image": np.asarray(images.ids, dtype=str)[self.obs_image]},
@@ -247,7 +248,8 @@ class FrameImages(ImageComponent):
             covariance = self.eo_covariance(observed_eo)
             problem.add_residual_group(ResidualGroup(
                 "eo_observations", pose_prior_kind(), ["eo"], [observed_eo],
-                np.hstack([images.position, images.opk_rad])[observed_eo],
+                POSE_PRIOR_DATA.pack(len(observed_eo), position=np.asarray(images.position, dtype=float)[observed_eo],
+                                     opk=np.asarray(images.opk_rad, dtype=float)[observed_eo]),
                 self.eo_prior[observed_eo] if covariance is None else None, covariance=covariance,
                 labels={"image": np.asarray(images.ids, dtype=str)[observed_eo]}))
 

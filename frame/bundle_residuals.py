@@ -20,11 +20,12 @@ point (X, Y, Z) in metres.
 from __future__ import annotations
 
 from . import collinearity
+from .adjustment.data_layout import DataLayout
 from .adjustment.manifolds import Euclidean, PoseOPK, rotation_sx
 from .adjustment.problem import ResidualKind, residual_kind
 from .self_calibration.base import GEOMETRY_SIZE, selected_correction_sx
 
-__all__ = ["frame_collinearity_kind", "frame_collinearity_ap_kind", "collinearity_sx", "ap_data_size"]
+__all__ = ["frame_collinearity_kind", "frame_collinearity_ap_kind", "collinearity_sx", "ap_data", "COLLINEARITY_DATA"]
 
 
 def collinearity_sx(pose, interior, point):
@@ -36,21 +37,27 @@ def collinearity_sx(pose, interior, point):
     return xy
 
 
+#: Data of one observation of :func:`frame_collinearity_kind`: the measured focal-plane point.
+COLLINEARITY_DATA = DataLayout([("xy", 2)])  # x_mm, y_mm
+
+
 def frame_collinearity_kind() -> ResidualKind:
-    """Residual kind ``frame_collinearity``: inputs (pose, interior, point), data (x_mm, y_mm)."""
+    """Residual kind ``frame_collinearity``: inputs (pose, interior, point), data :data:`COLLINEARITY_DATA`."""
 
     def residual(blocks, data):
-        return collinearity_sx(blocks[0], blocks[1], blocks[2]) - data[0:2]
+        return collinearity_sx(blocks[0], blocks[1], blocks[2]) - COLLINEARITY_DATA.fields(data).xy
 
     return residual_kind(
         ("frame_collinearity",),
-        lambda: ResidualKind("frame_collinearity", [PoseOPK(), Euclidean(3), Euclidean(3)], 2, residual),
+        lambda: ResidualKind("frame_collinearity", [PoseOPK(), Euclidean(3), Euclidean(3)], COLLINEARITY_DATA.size,
+                             residual),
     )
 
 
-def ap_data_size(models) -> int:
-    """Data per observation of :func:`frame_collinearity_ap_kind`: x, y, (b_x, b_y), selectors."""
-    return 2 + GEOMETRY_SIZE + len(models)
+def ap_data(models) -> DataLayout:
+    """Data of one observation of :func:`frame_collinearity_ap_kind`: x, y (mm), the focal-plane
+    geometry (b_x, b_y) and one selector per set."""
+    return DataLayout([("xy", 2), ("geometry", GEOMETRY_SIZE), ("selector", len(models))])
 
 
 def frame_collinearity_ap_kind(models, n_parameters: int) -> ResidualKind:
@@ -63,24 +70,23 @@ def frame_collinearity_ap_kind(models, n_parameters: int) -> ResidualKind:
     n_parameters : int
         Size of the additional-parameter block (at least the largest set's count).
 
-    Data per observation: x_mm, y_mm, b_x, b_y, then one selector per model (1 for its camera's
-    set, 0 otherwise).
+    Data per observation (:func:`ap_data`): x_mm, y_mm, b_x, b_y, then one selector per model (1
+    for its camera's set, 0 otherwise).
     """
     models = tuple(models)
+    layout = ap_data(models)
 
     def residual(blocks, data):
         pose, interior, ap, point = blocks
-        xy = data[0:2]
-        geometry = data[2:2 + GEOMETRY_SIZE]
-        selector = data[2 + GEOMETRY_SIZE:]
-        correction = selected_correction_sx(models, xy, interior, ap, geometry, selector)
-        return collinearity_sx(pose, interior, point) - correction - xy
+        f = layout.fields(data)
+        correction = selected_correction_sx(models, f.xy, interior, ap, f.geometry, f.selector)
+        return collinearity_sx(pose, interior, point) - correction - f.xy
 
     key = ("frame_collinearity_ap", tuple(m.key for m in models), int(n_parameters))
     name = "frame_collinearity_ap_" + "_".join(f"{m.name}{m.degree or ''}" for m in models)
     return residual_kind(
         key,
         lambda: ResidualKind(
-            name, [PoseOPK(), Euclidean(3), Euclidean(int(n_parameters)), Euclidean(3)], ap_data_size(models), residual
+            name, [PoseOPK(), Euclidean(3), Euclidean(int(n_parameters)), Euclidean(3)], layout.size, residual
         ),
     )

@@ -14,10 +14,14 @@ from __future__ import annotations
 
 import casadi as ca
 
+from .data_layout import DataLayout
 from .manifolds import Euclidean, PoseOPK, rotation_sx
 from .problem import ResidualKind, residual_kind
 
-__all__ = ["euclidean_prior_kind", "pose_prior_kind", "opk_sx"]
+__all__ = ["euclidean_prior_kind", "pose_prior_kind", "opk_sx", "POSE_PRIOR_DATA"]
+
+#: Data of one observation of :func:`pose_prior_kind`.
+POSE_PRIOR_DATA = DataLayout([("position", 3), ("opk", 3)])  # X, Y, Z (m); omega, phi, kappa (rad)
 
 
 def opk_sx(rotation):
@@ -45,8 +49,9 @@ def pose_prior_kind() -> ResidualKind:
     """GNSS/IMU observation of an exterior orientation; data = X, Y, Z (m), omega, phi, kappa (rad)."""
 
     def residual(blocks, data):
-        pose = blocks[0]
+        pose, observed = blocks[0], POSE_PRIOR_DATA.fields(data)
         angles = opk_sx(rotation_sx(pose))
-        return ca.vertcat(pose[0:3] - data[0:3], _wrap(angles - data[3:6]))
+        return ca.vertcat(pose[0:3] - observed.position, _wrap(angles - observed.opk))
 
-    return residual_kind(("prior_pose",), lambda: ResidualKind("prior_pose_opk", [PoseOPK()], 6, residual))
+    return residual_kind(("prior_pose",), lambda: ResidualKind("prior_pose_opk", [PoseOPK()], POSE_PRIOR_DATA.size,
+                                                               residual))

@@ -30,6 +30,7 @@ import numpy as np
 
 from frame.adjustment.codegen import generated_function
 from frame.adjustment.covariance import cofactors
+from frame.adjustment.data_layout import DataLayout
 from frame.adjustment.manifolds import Euclidean
 from frame.adjustment.normal_equations import Linearization, NormalEquationStructure
 from frame.adjustment.problem import ParameterSet, Problem, ResidualGroup, ResidualKind, residual_kind
@@ -129,17 +130,22 @@ def check_points_array(name: str, value, dim: int) -> np.ndarray:
     return array
 
 
+def fit_data(form: ModelForm) -> DataLayout:
+    """Data of one observation of :func:`fit_kind`: normalised input u (``form.input_dim``), observed v (2)."""
+    return DataLayout([("u", form.input_dim), ("observed", 2)])
+
+
 def fit_kind(form: ModelForm) -> ResidualKind:
-    """The residual kind of the fit: input ``coefficients``, data (u, v_observed); r = F(c, u) - v."""
-    d = form.input_dim
+    """The residual kind of the fit: input ``coefficients``, data :func:`fit_data`; r = F(c, u) - v."""
+    layout = fit_data(form)
+
+    def residual(blocks, data):
+        f = layout.fields(data)
+        return form.sx(blocks[0], f.u) - f.observed
 
     def build():
-        return ResidualKind(
-            "empirical_fit_" + "_".join(str(k) for k in form.key),
-            [Euclidean(form.n_coefficients)],
-            d + 2,
-            lambda blocks, data: form.sx(blocks[0], data[0:d]) - data[d : d + 2],
-        )
+        return ResidualKind("empirical_fit_" + "_".join(str(k) for k in form.key), [Euclidean(form.n_coefficients)],
+                            layout.size, residual)
 
     return residual_kind(("empirical_fit",) + tuple(form.key), build)
 
@@ -243,7 +249,7 @@ def fit_form(form: ModelForm, inputs, outputs, sigma, *, input_name="inputs", ou
                                            ids=[form.name]))
     problem.add_residual_group(
         ResidualGroup("control_points", fit_kind(form), ["coefficients"], [np.zeros(n, dtype=np.int64)],
-                      np.hstack([u, v]), sigma / output_norm.scale)
+                      fit_data(form).pack(n, u=u, observed=v), sigma / output_norm.scale)
     )
     structure = NormalEquationStructure(problem)
     summary = solve(problem, options or SolverOptions(max_iterations=30), structure)

@@ -19,31 +19,54 @@ from __future__ import annotations
 
 import numpy as np
 
+from frame.adjustment.data_layout import DataLayout
 from frame.adjustment.manifolds import Euclidean
-from frame.adjustment.problem import ParameterSet, Problem, ResidualGroup, ResidualKind, residual_kind
+from frame.adjustment.problem import ConstantSet, ParameterSet, Problem, ResidualGroup, ResidualKind, residual_kind
 from frame.adjustment.solver import SolverOptions, solve
 from frame.errors import InputError
 
 from . import status as st
 from .ground_to_image import Localization
 
-__all__ = ["intersection_kind", "intersect", "mean_localization"]
+__all__ = ["NORMALISATION_ROW", "INTERSECTION_DATA", "normalisation_rows", "intersection_kind", "intersect",
+           "mean_localization"]
+
+
+#: One row per model of the constant set of :func:`intersection_kind`: its normalisations.
+NORMALISATION_ROW = DataLayout([
+    ("ground_offset", 3), ("ground_scale", 3),    # u = (X - offset) / scale
+    ("image_offset", 2), ("image_scale", 2),      # (col, row) = offset + scale v
+])
+
+#: Data of one observation of :func:`intersection_kind`.
+INTERSECTION_DATA = DataLayout([("observed", 2)])  # measured (col, row), px
+
+
+def normalisation_rows(models) -> np.ndarray:
+    """The constant rows (len(models), :data:`NORMALISATION_ROW`.size) of ground-to-image models."""
+    n = len(models)
+    ground = np.stack([m.ground_normalisation.as_data() for m in models]).reshape(n, 6)
+    image = np.stack([m.image_normalisation.as_data() for m in models]).reshape(n, 4)
+    return NORMALISATION_ROW.pack(n, ground_offset=ground[:, :3], ground_scale=ground[:, 3:],
+                                  image_offset=image[:, :2], image_scale=image[:, 2:])
 
 
 def intersection_kind(form) -> ResidualKind:
-    """Residual (px) of one image observation: inputs (coefficients, ground point), data
-    (ground offset 3, ground scale 3, image offset 2, image scale 2, measured col, row)."""
+    """Residual (px) of one image observation: inputs (coefficients, ground point), the model's
+    constant row :data:`NORMALISATION_ROW`, data :data:`INTERSECTION_DATA`."""
 
-    def residual(blocks, data):
+    def residual(blocks, data, constants):
         c, point = blocks
-        u = (point - data[0:3]) / data[3:6]
+        norm = NORMALISATION_ROW.fields(constants[0])
+        u = (point - norm.ground_offset) / norm.ground_scale
         v = form.sx(c, u)
-        return data[6:8] + data[8:10] * v - data[10:12]
+        return norm.image_offset + norm.image_scale * v - INTERSECTION_DATA.fields(data).observed
 
     return residual_kind(
-        ("empirical_intersection",) + tuple(form.key),
+        ("empirical_intersection", "normalisation_row") + tuple(form.key),
         lambda: ResidualKind("empirical_intersection_" + "_".join(str(k) for k in form.key),
-                             [Euclidean(form.n_coefficients), Euclidean(3)], 12, residual),
+                             [Euclidean(form.n_coefficients), Euclidean(3)], INTERSECTION_DATA.size, residual,
+                             constants=[NORMALISATION_ROW.size]),
     )
 
 
@@ -110,12 +133,12 @@ def intersect(models, model_index, point_index, col_row, n_points, sigma_px=1.0,
     problem.add_parameter_set(ParameterSet("models", Euclidean(form.n_coefficients), coefficients,
                                            np.zeros_like(coefficients, dtype=bool)))
     problem.add_parameter_set(ParameterSet("points", Euclidean(3), initial, eliminate=True))
-    norms = np.stack([np.concatenate([m.ground_normalisation.as_data(), m.image_normalisation.as_data()])
-                      for m in models])
-    data = np.hstack([norms[model_index[keep]], col_row[keep]])
+    problem.add_constant_set(ConstantSet("normalisations", normalisation_rows(models)))
     problem.add_residual_group(
         ResidualGroup("image_points", intersection_kind(form), ["models", "points"],
-                      [model_index[keep], renumber[point_index[keep]]], data, sigma[keep][:, None])
+                      [model_index[keep], renumber[point_index[keep]]],
+                      INTERSECTION_DATA.pack(int(keep.sum()), observed=col_row[keep]), sigma[keep][:, None],
+                      constant_sets=["normalisations"], constant_indices=[model_index[keep]])
     )
     summary = solve(problem, options or SolverOptions(max_iterations=30))
     xyz[used] = problem.parameter_sets["points"].values

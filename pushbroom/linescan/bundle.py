@@ -51,7 +51,8 @@ from .calibration import N_LINE, LineCalibration, LinescanCalibrationSet, file_f
 from .gnss_imu import GnssImuTrajectory
 from .orientation_fixes import OrientationFixesTrajectory
 from .polynomial import PolynomialTrajectory
-from .residuals import linescan_calibrated_collinearity_kind, linescan_collinearity_kind
+from .residuals import (calibrated_point_data, linescan_calibrated_collinearity_kind, linescan_collinearity_kind,
+                        point_data)
 from .sensor import image_datation
 
 __all__ = ["make_trajectory_model", "LinescanBundle", "LinescanResult", "build_linescan_bundle",
@@ -220,12 +221,13 @@ class LineImages(ImageComponent):
             kind = linescan_calibrated_collinearity_kind(model, manifolds)
             sets = [*set_names, LINE_SET, SENSOR_SET, "points"]
             indices = [*indices, obs_line, sensor_k, point_index]
-            data = np.hstack([pose_data, interior_k, np.stack([x_line, y_offset, eta, half], axis=1)])
+            data = calibrated_point_data(model).pack(len(kept), pose=pose_data, interior=interior_k, x_line=x_line,
+                                                     y_offset=y_offset, eta=eta, half=half)
         else:
             kind = linescan_collinearity_kind(model, manifolds)
             sets = [*set_names, "points"]
             indices = [*indices, point_index]
-            data = np.hstack([pose_data, interior_k, self.xy_all[kept]])
+            data = point_data(model).pack(len(kept), pose=pose_data, interior=interior_k, observed=self.xy_all[kept])
         problem.add_residual_group(ResidualGroup(
             LINE_GROUP, kind, sets, indices, data, np.stack([sigma_x, self.sigma_y], axis=1),
             labels={"point": points.ids[point_index], "image": np.asarray(block.images.ids, dtype=str)[obs_image]},

@@ -16,28 +16,30 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from frame.adjustment.data_layout import DataLayout
 from frame.adjustment.manifolds import Euclidean
 from frame.adjustment.problem import ParameterSet
 from frame.rotation import rotation_matrix
 
 from .symbolic import opk_rotation_sx
 
-__all__ = ["BORESIGHT_SET", "base_pose_data", "add_boresight_set", "compose_sx", "compose"]
+__all__ = ["BORESIGHT_SET", "BASE_POSE", "base_pose_data", "add_boresight_set", "compose_sx", "compose"]
 
 BORESIGHT_SET = "boresight"
 
+#: The interpolated samples at an observation's time: X_b (m) and M_b row-major.
+BASE_POSE = DataLayout([("position", 3), ("rotation", 9)])
+
 
 def base_pose_data(strips, strip_index, t) -> np.ndarray:
-    """Interpolated samples (n, 12) = X_b (m), M_b row-major at times t of strips ``strip_index``."""
+    """Interpolated samples (n, :data:`BASE_POSE`.size) at times t of strips ``strip_index``."""
     strip_index = np.asarray(strip_index, dtype=np.int64)
     t = np.asarray(t, dtype=float)
-    out = np.empty((len(t), 12))
+    position, rotation = np.empty((len(t), 3)), np.empty((len(t), 3, 3))
     for s in np.unique(strip_index):  # loop over strips (few), vectorised inside
         sel = strip_index == s
-        position, rotation = strips[s].samples.pose(t[sel])
-        out[sel, 0:3] = position
-        out[sel, 3:12] = rotation.reshape(-1, 9)
-    return out
+        position[sel], rotation[sel] = strips[s].samples.pose(t[sel])
+    return BASE_POSE.pack(len(t), position=position, rotation=rotation)
 
 
 def add_boresight_set(problem, sensor_ids, estimate: bool, values=None) -> ParameterSet:
@@ -47,11 +49,12 @@ def add_boresight_set(problem, sensor_ids, estimate: bool, values=None) -> Param
 
 
 def compose_sx(base, position_correction, attitude_correction, boresight):
-    """SX (X_c, M) from the base pose data (12), corrections (3, 3) and boresight angles (3)."""
-    base_rotation = ca.reshape(base[3:12], 3, 3).T
+    """SX (X_c, M) from the base pose data (:data:`BASE_POSE`), corrections (3, 3) and boresight angles (3)."""
+    base = BASE_POSE.fields(base)
+    base_rotation = ca.reshape(base.rotation, 3, 3).T
     rotation = opk_rotation_sx(boresight[0], boresight[1], boresight[2]) @ base_rotation @ opk_rotation_sx(
         attitude_correction[0], attitude_correction[1], attitude_correction[2])
-    return base[0:3] + position_correction, rotation
+    return base.position + position_correction, rotation
 
 
 def compose(base_position, base_rotation, position_correction, attitude_correction, boresight):

@@ -18,11 +18,12 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from frame.adjustment.data_layout import DataLayout
 from frame.adjustment.manifolds import Euclidean
 from frame.adjustment.problem import ParameterSet
 from frame.errors import InputError
 
-from .corrected import BORESIGHT_SET, add_boresight_set, base_pose_data, compose, compose_sx
+from .corrected import BASE_POSE, BORESIGHT_SET, add_boresight_set, base_pose_data, compose, compose_sx
 from .trajectory import TrajectoryModel
 
 __all__ = ["GnssImuTrajectory"]
@@ -33,7 +34,8 @@ SET = "trajectory_correction"
 class GnssImuTrajectory(TrajectoryModel):
     """EO(t) = GNSS/IMU interpolated + correction polynomials per strip + boresight per sensor."""
 
-    n_pose_data = 13  # base pose (12), tau
+    #: Pose data of an image observation: the interpolated samples and the normalised time.
+    pose_data = DataLayout([("base", BASE_POSE.size), ("tau", 1)])
 
     def __init__(self, strips, sensor_ids, position_degree: int = 1, attitude_degree: int = -1,
                  boresight: bool = True):
@@ -63,7 +65,8 @@ class GnssImuTrajectory(TrajectoryModel):
         strip_index = np.asarray(strip_index, dtype=np.int64)
         mid = np.array([s.t_mid for s in self.strips])[strip_index]
         half = np.array([s.half_span for s in self.strips])[strip_index]
-        data = np.hstack([base_pose_data(self.strips, strip_index, t), ((np.asarray(t) - mid) / half)[:, None]])
+        data = self.pose_data.pack(len(strip_index), base=base_pose_data(self.strips, strip_index, t),
+                                   tau=(np.asarray(t) - mid) / half)
         return ([Euclidean(self.block_dim), Euclidean(3)], [SET, BORESIGHT_SET],
                 [strip_index, self.strip_sensor[strip_index]], data)
 
@@ -80,8 +83,9 @@ class GnssImuTrajectory(TrajectoryModel):
         return position, attitude
 
     def pose_sx(self, blocks, data):
-        position, attitude = self._corrections(blocks[0], data[12], lambda x, k: x**k)
-        return compose_sx(data[0:12], ca.vertcat(*position), ca.vertcat(*attitude), blocks[1])
+        f = self.pose_data.fields(data)
+        position, attitude = self._corrections(blocks[0], f.tau[0], lambda x, k: x**k)
+        return compose_sx(f.base, ca.vertcat(*position), ca.vertcat(*attitude), blocks[1])
 
     def strip_parameters(self, strip_index: int):
         """(set name, block indices) that the pose of one strip depends on."""

@@ -25,12 +25,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from frame.adjustment.data_layout import DataLayout
 from frame.adjustment.manifolds import Euclidean
 from frame.adjustment.priors import euclidean_prior_kind
 from frame.adjustment.problem import ParameterSet, ResidualGroup, ResidualKind, residual_kind
 from frame.errors import InputError
 
-from .corrected import BORESIGHT_SET, add_boresight_set, base_pose_data, compose, compose_sx
+from .corrected import BASE_POSE, BORESIGHT_SET, add_boresight_set, base_pose_data, compose, compose_sx
 from ..linesensor.interpolation import lagrange_weights_uniform
 from .trajectory import TrajectoryModel
 
@@ -67,7 +68,8 @@ class OrientationFixesTrajectory(TrajectoryModel):
         self.prior_sigma = np.array([fix_position_sigma] * 3 + [fix_attitude_sigma] * 3)
         self.smoothness_sigma = np.array([smoothness_position_sigma] * 3 + [smoothness_attitude_sigma] * 3)
         self.key = ("orientation_fixes", self.order)
-        self.n_pose_data = 12 + self.order + 1
+        #: Pose data of an image observation: the interpolated samples, the Lagrange weights of its fixes.
+        self.pose_data = DataLayout([("base", BASE_POSE.size), ("weights", self.order + 1)])
         self.fix_count = []
         self.fix_offset = np.zeros(len(self.strips) + 1, dtype=np.int64)
         for s, strip in enumerate(self.strips):
@@ -112,15 +114,16 @@ class OrientationFixesTrajectory(TrajectoryModel):
     def image_inputs(self, strip_index, t):
         strip_index = np.asarray(strip_index, dtype=np.int64)
         start, weights = self._window(strip_index, t)
-        data = np.hstack([base_pose_data(self.strips, strip_index, t), weights])
+        data = self.pose_data.pack(len(strip_index), base=base_pose_data(self.strips, strip_index, t), weights=weights)
         m = self.order + 1
         return ([Euclidean(6)] * m + [Euclidean(3)], [SET] * m + [BORESIGHT_SET],
                 [start + j for j in range(m)] + [self.strip_sensor[strip_index]], data)
 
     def pose_sx(self, blocks, data):
         m = self.order + 1
-        correction = sum(data[12 + j] * blocks[j] for j in range(m))
-        return compose_sx(data[0:12], correction[0:3], correction[3:6], blocks[m])
+        f = self.pose_data.fields(data)
+        correction = sum(f.weights[j] * blocks[j] for j in range(m))
+        return compose_sx(f.base, correction[0:3], correction[3:6], blocks[m])
 
     def strip_parameters(self, strip_index: int):
         """(set name, block indices) that the pose of one strip depends on."""

@@ -18,6 +18,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from frame.adjustment.data_layout import DataLayout
 from frame.adjustment.manifolds import Euclidean
 from frame.adjustment.problem import ParameterSet, ResidualGroup, ResidualKind, residual_kind
 from frame.errors import InputError
@@ -29,6 +30,9 @@ from .trajectory import TrajectoryModel
 __all__ = ["PolynomialTrajectory"]
 
 SET = "trajectory_polynomial"
+
+#: Data of one GNSS/IMU sample of the ``trajectory_samples`` group: tau, X, Y, Z (m), omega, phi, kappa (rad).
+SAMPLE_DATA = DataLayout([("tau", 1), ("position", 3), ("opk", 3)])
 
 
 def _wrap_sx(angle):
@@ -71,8 +75,8 @@ class PolynomialTrajectory(TrajectoryModel):
             if not np.any(observed):
                 continue
             strip_index.append(np.full(int(observed.sum()), s))
-            data.append(np.hstack([strip.tau(strip.times_s)[observed, None], strip.positions_m[observed],
-                                   strip.opk_rad[observed]]))
+            data.append(SAMPLE_DATA.pack(int(observed.sum()), tau=strip.tau(strip.times_s)[observed],
+                                         position=strip.positions_m[observed], opk=strip.opk_rad[observed]))
             sigma.append(np.where(np.isfinite(strip.sigma[observed]), strip.sigma[observed], np.inf))
         if strip_index:
             problem.add_residual_group(ResidualGroup(
@@ -83,26 +87,27 @@ class PolynomialTrajectory(TrajectoryModel):
         d = self.degree
 
         def residual(blocks, data):
-            c, tau = blocks[0], data[0]
-            e = [polynomial_sx(c[i * (d + 1):(i + 1) * (d + 1)], tau, d) for i in range(6)]
-            return ca.vertcat(e[0] - data[1], e[1] - data[2], e[2] - data[3],
-                              _wrap_sx(e[3] - data[4]), _wrap_sx(e[4] - data[5]), _wrap_sx(e[5] - data[6]))
+            c, f = blocks[0], SAMPLE_DATA.fields(data)
+            e = [polynomial_sx(c[i * (d + 1):(i + 1) * (d + 1)], f.tau[0], d) for i in range(6)]
+            return ca.vertcat(e[0] - f.position[0], e[1] - f.position[1], e[2] - f.position[2],
+                              _wrap_sx(e[3] - f.opk[0]), _wrap_sx(e[4] - f.opk[1]), _wrap_sx(e[5] - f.opk[2]))
 
         return residual_kind(("polynomial_samples", d), lambda: ResidualKind(
-            f"polynomial_samples_{d}", [Euclidean(self.n_coefficients)], 7, residual))
+            f"polynomial_samples_{d}", [Euclidean(self.n_coefficients)], SAMPLE_DATA.size, residual))
 
     def image_inputs(self, strip_index, t):
         """Inputs of image observations of strips ``strip_index`` (n,) at times t (n,)."""
         strip_index = np.asarray(strip_index, dtype=np.int64)
         tau = (np.asarray(t) - np.array([s.t_mid for s in self.strips])[strip_index]) / \
             np.array([s.half_span for s in self.strips])[strip_index]
-        return [Euclidean(self.n_coefficients)], [SET], [strip_index], tau[:, None]
+        return [Euclidean(self.n_coefficients)], [SET], [strip_index], self.pose_data.pack(len(tau), tau=tau)
 
-    n_pose_data = 1
+    #: Pose data of an image observation: the normalised time.
+    pose_data = DataLayout([("tau", 1)])
 
     def pose_sx(self, blocks, data):
         d = self.degree
-        c, tau = blocks[0], data[0]
+        c, tau = blocks[0], self.pose_data.fields(data).tau[0]
         e = [polynomial_sx(c[i * (d + 1):(i + 1) * (d + 1)], tau, d) for i in range(6)]
         return ca.vertcat(e[0], e[1], e[2]), opk_rotation_sx(e[3], e[4], e[5])
 

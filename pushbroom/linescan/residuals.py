@@ -26,6 +26,7 @@ data: pose data, (f, x0, y0), x_line, y_offset, eta, b (mm).
 
 from __future__ import annotations
 
+from frame.adjustment.data_layout import DataLayout
 from frame.adjustment.manifolds import Euclidean
 from frame.adjustment.problem import ResidualKind, residual_kind
 from frame.bundle_residuals import collinearity_sx
@@ -35,43 +36,55 @@ import casadi as ca
 from .calibration import N_LINE, calibrated_focal_plane
 from .symbolic import pose_vector_sx
 
-__all__ = ["linescan_collinearity_kind", "linescan_calibrated_collinearity_kind", "CALIBRATED_DATA"]
+__all__ = ["linescan_collinearity_kind", "linescan_calibrated_collinearity_kind", "point_data", "calibrated_point_data"]
 
-#: Data after the pose data of the calibrated kind: f, x0, y0, x_line, y_offset, eta, b.
-CALIBRATED_DATA = 7
+
+def point_data(model) -> DataLayout:
+    """Data of one observation of :func:`linescan_collinearity_kind`: the model's pose data, the
+    sensor's interior (f, x0, y0) and the measured (x_line, y), mm."""
+    return DataLayout([("pose", model.pose_data.size), ("interior", 3), ("observed", 2)])
+
+
+def calibrated_point_data(model) -> DataLayout:
+    """Data of one observation of :func:`linescan_calibrated_collinearity_kind` (mm): pose data,
+    interior (f, x0, y0), the line's x_line and y_offset, the detector position eta, the half length b."""
+    return DataLayout([("pose", model.pose_data.size), ("interior", 3), ("x_line", 1), ("y_offset", 1), ("eta", 1),
+                       ("half", 1)])
 
 
 def linescan_collinearity_kind(model, trajectory_manifolds) -> ResidualKind:
     """Residual kind ``linescan_collinearity`` of a trajectory model (cached per model key)."""
     n_traj = len(trajectory_manifolds)
-    n_pose = model.n_pose_data
+    layout = point_data(model)
 
     def residual(blocks, data):
-        position, rotation = model.pose_sx(blocks[:n_traj], data[:n_pose])
-        interior = data[n_pose:n_pose + 3]
-        predicted = collinearity_sx(pose_vector_sx(position, rotation), interior, blocks[n_traj])
-        return predicted - data[n_pose + 3:n_pose + 5]
+        f = layout.fields(data)
+        position, rotation = model.pose_sx(blocks[:n_traj], f.pose)
+        predicted = collinearity_sx(pose_vector_sx(position, rotation), f.interior, blocks[n_traj])
+        return predicted - f.observed
 
     name = "linescan_collinearity_" + "_".join(str(k).replace("-", "m") for k in model.key)
     return residual_kind(("linescan_collinearity", model.key), lambda: ResidualKind(
-        name, [*trajectory_manifolds, Euclidean(3)], n_pose + 5, residual))
+        name, [*trajectory_manifolds, Euclidean(3)], layout.size, residual))
 
 
 def linescan_calibrated_collinearity_kind(model, trajectory_manifolds) -> ResidualKind:
     """Residual kind ``linescan_collinearity_cal``: with the line and sensor calibration blocks."""
     n_traj = len(trajectory_manifolds)
-    n_pose = model.n_pose_data
+    layout = calibrated_point_data(model)
 
     def residual(blocks, data):
-        position, rotation = model.pose_sx(blocks[:n_traj], data[:n_pose])
+        d = layout.fields(data)
+        position, rotation = model.pose_sx(blocks[:n_traj], d.pose)
         line, sensor, point = blocks[n_traj], blocks[n_traj + 1], blocks[n_traj + 2]
-        f, x0, y0, x_line, y_offset, eta, half = (data[n_pose + k] for k in range(CALIBRATED_DATA))
+        f, x0, y0 = d.interior[0], d.interior[1], d.interior[2]
+        half = d.half[0]
         # Internal (mm at the line ends) to the scale and angle of the formula.
         values = [line[0], line[1], line[2] / half, line[3] / half, line[4], line[5]]
-        x, y = calibrated_focal_plane(x_line, y_offset, eta, half, values, ca.cos, ca.sin)
+        x, y = calibrated_focal_plane(d.x_line[0], d.y_offset[0], d.eta[0], half, values, ca.cos, ca.sin)
         predicted = collinearity_sx(pose_vector_sx(position, rotation), ca.vertcat(f + sensor[0], x0, y0), point)
         return predicted - ca.vertcat(x, y)
 
     name = "linescan_collinearity_cal_" + "_".join(str(k).replace("-", "m") for k in model.key)
     return residual_kind(("linescan_collinearity_cal", model.key), lambda: ResidualKind(
-        name, [*trajectory_manifolds, Euclidean(N_LINE), Euclidean(1), Euclidean(3)], n_pose + CALIBRATED_DATA, residual))
+        name, [*trajectory_manifolds, Euclidean(N_LINE), Euclidean(1), Euclidean(3)], layout.size, residual))

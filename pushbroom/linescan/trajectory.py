@@ -14,6 +14,7 @@ Interface of a model (see :mod:`.polynomial`, :mod:`.gnss_imu`, :mod:`.orientati
   samples, constraints);
 - ``image_inputs(strip_index, t)``: for image observations at times t of one strip, the
   parameter sets and block indices they read and the per-observation data of the pose;
+- ``pose_data``: the :class:`frame.adjustment.data_layout.DataLayout` of that data;
 - ``pose_sx(blocks, data)``: the symbolic pose (X_c, M) from those blocks and data;
 - ``pose(strip_index, t)``: the numeric pose (positions (n, 3), rotations (n, 3, 3)) at the
   current parameter values;

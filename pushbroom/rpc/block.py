@@ -26,13 +26,14 @@ import numpy as np
 from frame.adjustment.covariance import cofactors
 from frame.adjustment.manifolds import Euclidean
 from frame.adjustment.normal_equations import Linearization, NormalEquationStructure
-from frame.adjustment.problem import ParameterSet, Problem, ResidualGroup
+from frame.adjustment.problem import ConstantSet, ParameterSet, Problem, ResidualGroup
 from frame.adjustment.solver import SolverOptions, solve
 from frame.errors import InputError, NotSolvableError
 
 from .correction import correction_mask, corrected_rpc, image_frame
 from .model import RPC
-from .residuals import GeodeticPoint, geodetic_prior_kind, metres_per_degree, rpc_image_point_kind
+from .residuals import (RPC_POINT_DATA, GeodeticPoint, geodetic_prior_kind, metres_per_degree, rpc_image_point_kind,
+                        rpc_model_rows)
 
 __all__ = ["ImagePoints", "GroundControl", "RPCBlockResult", "adjust_rpc_block", "intersect"]
 
@@ -311,12 +312,14 @@ def adjust_rpc_block(
             "ground_points", GeodeticPoint(), start, free=point_free, eliminate=eliminate_points, ids=list(point_ids)
         )
     )
-    rpc_vectors = np.stack([np.r_[r.as_vector(), image_frame(r)] for r in rpcs])
-    data = np.hstack([observations.col[:, None], observations.row[:, None], rpc_vectors[observations.image]])
+    # The RPCs once per image (a constant set), each observation its measured (col, row).
+    problem.add_constant_set(ConstantSet("rpc_models", rpc_model_rows(rpcs), ids=list(range(len(rpcs)))))
+    data = RPC_POINT_DATA.pack(len(observations), observed=np.column_stack([observations.col, observations.row]))
     problem.add_residual_group(
         ResidualGroup(
             "image_points", rpc_image_point_kind(), ["rpc_corrections", "ground_points"],
             [observations.image, point_index], data, np.repeat(observations.sigma_px[:, None], 2, 1),
+            constant_sets=["rpc_models"], constant_indices=[observations.image],
         )  # fmt: skip
     )
     # Weighted control coordinates (sigma > 0) are observations; fixed ones (sigma 0) are held.

@@ -17,9 +17,13 @@ Unknowns of an RPC adjustment:
   image centre: cropped images keep the offsets of the full scene.)
 
 Residual of an image point (px): r = (col, row)_predicted - (col, row)_measured.  The data of
-each observation are the measured (col, row), the 90 numbers of its RPC
+each observation are the measured (col, row) only; the 90 numbers of its RPC
 (:meth:`pushbroom.rpc.RPC.as_vector`) and its image frame (col_centre, col_half, row_centre,
-row_half): one compiled function serves every image.
+row_half) are one row per image of a constant set (:data:`RPC_MODEL_ROW`,
+:class:`frame.adjustment.problem.ConstantSet`) that the observations index like a parameter set,
+and the computation frame of a block one row of another (:data:`COMPUTATION_FRAME_ROW`): one
+compiled function serves every image, and 94 (or 106) numbers are no longer copied into every
+observation.
 """
 
 from __future__ import annotations
@@ -39,8 +43,11 @@ __all__ = [
     "GeodeticPoint",
     "rpc_projection_sx",
     "projection_jacobian",
+    "RPC_MODEL_ROW",
+    "COMPUTATION_FRAME_ROW",
+    "RPC_POINT_DATA",
+    "rpc_model_rows",
     "rpc_image_point_kind",
-    "RPC_FRAME_POINT_DATA",
     "rpc_frame_point_kind",
     "geodetic_prior_kind",
     "correction_prior_kind",
@@ -130,49 +137,69 @@ def corrected_projection_sx(correction, rpc, frame, point):
     return ca.vertcat(col + a0 + a1 * c + a2 * r, row + b0 + b1 * c + b2 * r)
 
 
-def rpc_image_point_kind() -> ResidualKind:
-    """Kind ``rpc_image_point``: inputs (correction 6, ground point), data (col, row, rpc 90, frame 4)."""
-
-    def residual(blocks, data):
-        return corrected_projection_sx(blocks[0], data[2:92], data[92:96], blocks[1]) - data[0:2]
-
-    return residual_kind(
-        ("rpc_image_point", 2),
-        lambda: ResidualKind("rpc_image_point", [Euclidean(N_CORRECTION), GeodeticPoint()], 96, residual),
-    )
-
-
-#: Data of one observation of :func:`rpc_frame_point_kind` (the rotation row-major).
-RPC_FRAME_POINT_DATA = DataLayout([
-    ("observed", 2),             # measured (col, row), px
+#: One row per image of the constant set the RPC image-point kinds read.
+RPC_MODEL_ROW = DataLayout([
     ("rpc", 90),                 # RPC.as_vector()
-    ("image_frame", 4),          # correction.image_frame(rpc)
+    ("image_frame", 4),          # correction.image_frame(rpc): col_centre, col_half, row_centre, row_half
+])
+
+#: The one row of a block's computation frame (the rotation row-major).
+COMPUTATION_FRAME_ROW = DataLayout([
     ("frame_from_ecef", 9),      # R_fe of the computation frame
     ("frame_origin", 3),         # o, ECEF, m
 ])
+
+#: Data of one observation of the RPC image-point kinds.
+RPC_POINT_DATA = DataLayout([("observed", 2)])  # measured (col, row), px
+
+
+def rpc_model_rows(rpcs) -> np.ndarray:
+    """The constant rows (len(rpcs), :data:`RPC_MODEL_ROW`.size) of RPCs: coefficients and image frame."""
+    from .correction import image_frame
+
+    return RPC_MODEL_ROW.pack(len(rpcs), rpc=np.stack([r.as_vector() for r in rpcs]).reshape(len(rpcs), 90),
+                              image_frame=np.array([image_frame(r) for r in rpcs], dtype=float).reshape(len(rpcs), 4))
+
+
+def rpc_image_point_kind() -> ResidualKind:
+    """Kind ``rpc_image_point``: inputs (correction 6, ground point), constant row :data:`RPC_MODEL_ROW`
+    of the image, data :data:`RPC_POINT_DATA`."""
+
+    def residual(blocks, data, constants):
+        model = RPC_MODEL_ROW.fields(constants[0])
+        return corrected_projection_sx(blocks[0], model.rpc, model.image_frame, blocks[1]) - RPC_POINT_DATA.fields(data).observed
+
+    return residual_kind(
+        ("rpc_image_point", "model_row"),
+        lambda: ResidualKind("rpc_image_point", [Euclidean(N_CORRECTION), GeodeticPoint()], RPC_POINT_DATA.size,
+                             residual, constants=[RPC_MODEL_ROW.size]),
+    )
 
 
 def rpc_frame_point_kind() -> ResidualKind:
     """Kind ``rpc_frame_point``: an RPC image point whose ground point lives in a computation frame.
 
-    Inputs (correction 6, point p (3) in the block's east-north-up frame), data
-    :data:`RPC_FRAME_POINT_DATA`.  The point goes to ECEF, X = R_fe^T p + o, to WGS 84 (lon, lat,
+    Inputs (correction 6, point p (3) in the block's east-north-up frame), constant rows
+    :data:`RPC_MODEL_ROW` (of the image) and :data:`COMPUTATION_FRAME_ROW` (of the block), data
+    :data:`RPC_POINT_DATA`.  The point goes to ECEF, X = R_fe^T p + o, to WGS 84 (lon, lat,
     h) by :func:`pushbroom.geodesy.crs.geodetic_from_ecef_sx` (the RPC's own datum), the longitude
     taken within 180 degrees of the RPC's longitude offset (images across the antimeridian), and
     then through the corrected RPC: r = corrected (col, row) - measured (col, row), px.
     """
     from ..geodesy.crs import geodetic_from_ecef_sx
 
-    def residual(blocks, data):
-        f = RPC_FRAME_POINT_DATA.fields(data)
-        x = ca.mtimes(rotation_from_elements_sx(f.frame_from_ecef).T, blocks[1]) + f.frame_origin  # X = R^T p + o
+    def residual(blocks, data, constants):
+        model, frame = RPC_MODEL_ROW.fields(constants[0]), COMPUTATION_FRAME_ROW.fields(constants[1])
+        x = ca.mtimes(rotation_from_elements_sx(frame.frame_from_ecef).T, blocks[1]) + frame.frame_origin  # X = R^T p + o
         lon, lat, h = geodetic_from_ecef_sx(x[0], x[1], x[2])
-        lon_off = f.rpc[83]
+        lon_off = model.rpc[83]
         lon = lon_off + ca.fmod(lon - lon_off + 540.0, 360.0) - 180.0
-        return corrected_projection_sx(blocks[0], f.rpc, f.image_frame, ca.vertcat(lon, lat, h)) - f.observed
+        observed = RPC_POINT_DATA.fields(data).observed
+        return corrected_projection_sx(blocks[0], model.rpc, model.image_frame, ca.vertcat(lon, lat, h)) - observed
 
-    return residual_kind(("rpc_frame_point",), lambda: ResidualKind(
-        "rpc_frame_point", [Euclidean(N_CORRECTION), Euclidean(3)], RPC_FRAME_POINT_DATA.size, residual))
+    return residual_kind(("rpc_frame_point", "model_row"), lambda: ResidualKind(
+        "rpc_frame_point", [Euclidean(N_CORRECTION), Euclidean(3)], RPC_POINT_DATA.size, residual,
+        constants=[RPC_MODEL_ROW.size, COMPUTATION_FRAME_ROW.size]))
 
 
 def geodetic_prior_kind() -> ResidualKind:

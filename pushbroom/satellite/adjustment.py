@@ -36,7 +36,7 @@ import numpy as np
 
 from frame.adjustment.codegen import BatchFunction
 from frame.adjustment.manifolds import Euclidean
-from frame.adjustment.problem import ParameterSet, ResidualGroup
+from frame.adjustment.problem import ConstantSet, ParameterSet, ResidualGroup
 from frame.adjustment.reliability import redundancy_numbers, w_statistics
 from frame.components import ImageComponent, positions_of, rays_as_focal_planes
 from frame.errors import InputError, NotSolvableError
@@ -45,9 +45,9 @@ from ..geodesy.crs import ecef_from_geodetic, geodetic_from_ecef
 from ..linesensor.model import LineSensorModel
 from ..linesensor.status import OK, STATUS_NAMES
 from ..linesensor.trajectories import OrbitCorrections, OrbitTrajectory, velocity_of
-from ..rpc.correction import MODELS as RPC_CORRECTIONS, corrected_rpc, correction_mask, image_frame
+from ..rpc.correction import MODELS as RPC_CORRECTIONS, corrected_rpc, correction_mask
 from ..rpc.model import RPC
-from ..rpc.residuals import RPC_FRAME_POINT_DATA, rpc_frame_point_kind
+from ..rpc.residuals import COMPUTATION_FRAME_ROW, RPC_POINT_DATA, rpc_frame_point_kind, rpc_model_rows
 from .residuals import N_ORBIT_CORRECTIONS, SATELLITE_POINT_DATA, detector_coordinates_sx, satellite_image_point_kind
 
 __all__ = ["satellite_components", "ORBIT_CORRECTIONS", "RPC_GROUP", "SATELLITE_GROUP", "RPC_SET", "SATELLITE_SET", "SatelliteImagesComponent",
@@ -58,6 +58,8 @@ ORBIT_CORRECTIONS = {"attitude": tuple(range(3)), "attitude_rate": tuple(range(6
                      "attitude_position": tuple(range(9))}
 RPC_GROUP, SATELLITE_GROUP = "rpc_image_points", "satellite_image_points"
 RPC_SET, SATELLITE_SET = "rpc_corrections", "satellite_corrections"
+#: Constant sets of the RPC observations: the RPCs (one row per RPC image) and the computation frame.
+RPC_MODELS, COMPUTATION_FRAME = "rpc_models", "computation_frame"
 RPC_CORRECTION_NAMES = ("a0", "a1", "a2", "b0", "b1", "b2")
 
 #: Change of a refraction displacement (m) or a row scale (relative) at the adjusted points that
@@ -257,28 +259,30 @@ class SatelliteImagesComponent(ImageComponent):
                 continue
             self.rows[name] = rows
             nodes = np.array([im.node for im in self.images], dtype=np.int64)[image_k[rows]]
+            constants = {}
             if name == RPC_GROUP:
-                kind, set_name, data = rpc_frame_point_kind(), RPC_SET, self._rpc_data(rows)
+                kind, set_name = rpc_frame_point_kind(), RPC_SET
+                data = RPC_POINT_DATA.pack(len(rows), observed=self.col_row_all[kept[rows]])
+                constants = self._rpc_constants(problem, nodes)
             else:
                 kind, set_name = satellite_image_point_kind(), SATELLITE_SET
                 data = self._satellite_data(rows, xyz[rows], np.zeros((len(rows), N_ORBIT_CORRECTIONS)))
             sigma = np.repeat(self.sigma_px_all[kept[rows]][:, None], 2, axis=1)
             problem.add_residual_group(ResidualGroup(
                 name, kind, [set_name, "points"], [nodes, self.point_index[rows]], data, sigma,
-                labels={k: v[rows] for k, v in labels.items()}, robust=True))
+                labels={k: v[rows] for k, v in labels.items()}, robust=True, **constants))
 
     # -- data of the observations ---------------------------------------------------------------
-    def _rpc_data(self, rows):
-        obs = self.kept[rows]
-        image_k = self.obs_image_all[obs]
-        rpc_vector = np.empty((len(rows), 90))
-        frames = np.empty((len(rows), 4))
-        for k in np.unique(image_k):
-            sel = image_k == k
-            rpc_vector[sel] = self.images[k].model.as_vector()
-            frames[sel] = image_frame(self.images[k].model)
-        return RPC_FRAME_POINT_DATA.pack(len(rows), observed=self.col_row_all[obs], rpc=rpc_vector, image_frame=frames,
-                                         frame_from_ecef=self.rotation.ravel(), frame_origin=self.origin)
+    def _rpc_constants(self, problem, nodes):
+        """The RPC images' models (one row per image, by node) and the computation frame as constant
+        sets of ``problem``; the constant inputs of the RPC group for observations of ``nodes``."""
+        rpc_images = sorted((im for im in self.images if im.kind == "rpc"), key=lambda im: im.node)
+        problem.add_constant_set(ConstantSet(RPC_MODELS, rpc_model_rows([im.model for im in rpc_images]),
+                                             ids=[im.id for im in rpc_images]))
+        problem.add_constant_set(ConstantSet(COMPUTATION_FRAME, COMPUTATION_FRAME_ROW.pack(
+            1, frame_from_ecef=self.rotation.ravel(), frame_origin=self.origin)))
+        return {"constant_sets": [RPC_MODELS, COMPUTATION_FRAME],
+                "constant_indices": [nodes, np.zeros(len(nodes), dtype=np.int64)]}
 
     def _satellite_data(self, rows, xyz_frame, corrections):
         """Data rows (:data:`.residuals.SATELLITE_POINT_DATA`) of rigorous observations ``rows``.

@@ -10,8 +10,11 @@ from __future__ import annotations
 import numpy as np
 
 
-def finite_difference_jacobians(kind, values, data, steps):
-    """Central differences of the residual on the manifold of every input: [(n, m, k_i)]."""
+def finite_difference_jacobians(kind, values, data, steps, constants=()):
+    """Central differences of the residual on the manifold of every input: [(n, m, k_i)].
+
+    ``constants``: the rows of the kind's constant sets, one per observation (none by default).
+    """
     out = []
     for i, (manifold, step) in enumerate(zip(kind.manifolds, steps)):
         n = len(values[i])
@@ -23,16 +26,16 @@ def finite_difference_jacobians(kind, values, data, steps):
             minus = list(values)
             plus[i] = manifold.plus(values[i], d)
             minus[i] = manifold.plus(values[i], -d)
-            r_plus, _ = kind.evaluate(plus, data)
-            r_minus, _ = kind.evaluate(minus, data)
+            r_plus, _ = kind.evaluate(plus, data, constants=constants)
+            r_minus, _ = kind.evaluate(minus, data, constants=constants)
             columns.append((r_plus - r_minus) / (2.0 * step[k]))
         out.append(np.stack(columns, axis=2))
     return out
 
 
-def assert_jacobians_match(kind, values, data, steps, rtol=1e-6):
-    _, jacobians = kind.evaluate(values, data)
-    reference = finite_difference_jacobians(kind, values, data, steps)
+def assert_jacobians_match(kind, values, data, steps, rtol=1e-6, constants=()):
+    _, jacobians = kind.evaluate(values, data, constants=constants)
+    reference = finite_difference_jacobians(kind, values, data, steps, constants)
     assert len(jacobians) == len(kind.manifolds)
     for i, (j, fd) in enumerate(zip(jacobians, reference)):
         assert j.shape == fd.shape == (len(values[0]), kind.n_residual, kind.manifolds[i].tangent_dim)

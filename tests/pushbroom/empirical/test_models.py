@@ -140,8 +140,8 @@ def test_nan_and_shape_errors_name_the_argument_and_row():
         AffineModel.fit(np.nan_to_num(ground), image, sigma_px=0.0)
 
 
-def _finite_difference_check(kind, values, data, step=1e-6):
-    raw, jacobians = kind.evaluate(values, data)
+def _finite_difference_check(kind, values, data, step=1e-6, constants=()):
+    raw, jacobians = kind.evaluate(values, data, constants=constants)
     for position, value in enumerate(values):
         numeric = np.zeros_like(jacobians[position])
         for k in range(value.shape[1]):
@@ -149,7 +149,8 @@ def _finite_difference_check(kind, values, data, step=1e-6):
             minus = [v.copy() for v in values]
             plus[position][:, k] += step
             minus[position][:, k] -= step
-            numeric[:, :, k] = (kind.evaluate(plus, data)[0] - kind.evaluate(minus, data)[0]) / (2 * step)
+            numeric[:, :, k] = (kind.evaluate(plus, data, constants=constants)[0]
+                                - kind.evaluate(minus, data, constants=constants)[0]) / (2 * step)
         np.testing.assert_allclose(jacobians[position], numeric, rtol=1e-6, atol=1e-7)
 
 
@@ -177,9 +178,15 @@ def test_intersection_jacobians_against_finite_differences(form):
     n = 5
     c = rng.normal(0, 0.3, (n, form.n_coefficients))
     points = rng.uniform(0, 1000, (n, 3))
-    data = np.hstack([rng.uniform(0, 1000, (n, 3)), rng.uniform(200, 600, (n, 3)), rng.uniform(0, 4000, (n, 2)),
-                      rng.uniform(1000, 3000, (n, 2)), rng.uniform(0, 8000, (n, 2))])
-    _finite_difference_check(intersection_kind(form), [c, points], data, step=1e-4)
+    norms = np.hstack([rng.uniform(0, 1000, (n, 3)), rng.uniform(200, 600, (n, 3)), rng.uniform(0, 4000, (n, 2)),
+                       rng.uniform(1000, 3000, (n, 2))])  # one constant row of normalisations per observation
+    observed = rng.uniform(0, 8000, (n, 2))
+    kind = intersection_kind(form)
+    raw, _ = kind.evaluate([c, points], observed, constants=[norms])
+    u = (points - norms[:, 0:3]) / norms[:, 3:6]
+    v = np.stack([form.evaluate(ci, ui[None, :])[0] for ci, ui in zip(c, u)])
+    np.testing.assert_allclose(raw, norms[:, 6:8] + norms[:, 8:10] * v - observed, rtol=1e-12, atol=1e-9)
+    _finite_difference_check(kind, [c, points], observed, step=1e-4, constants=[norms])
 
 
 def test_multi_image_intersection_recovers_ground():

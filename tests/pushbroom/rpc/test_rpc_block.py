@@ -7,7 +7,7 @@ from frame.errors import NotSolvableError
 from pushbroom.rpc import RPC
 from pushbroom.rpc.block import GroundControl, ImagePoints, adjust_rpc_block
 from pushbroom.rpc.correction import apply_correction, image_frame, image_ground_bounds
-from pushbroom.rpc.residuals import GeodeticPoint, metres_per_degree, rpc_image_point_kind
+from pushbroom.rpc.residuals import GeodeticPoint, metres_per_degree, rpc_image_point_kind, rpc_model_rows
 
 TRUE = [np.array([2.5, 0.4, -0.3, -1.2, 0.2, 0.5]), np.array([-1.5, -0.2, 0.6, 3.0, 0.3, -0.4])]
 
@@ -94,8 +94,10 @@ def test_residual_kind_against_numpy_and_finite_differences(rpc_data):
     point = np.stack([rng.uniform(bounds[0], bounds[1], n), rng.uniform(bounds[2], bounds[3], n), rng.uniform(0, 150, n)], 1)
     correction = np.tile(TRUE[0], (n, 1))
     measured = rng.uniform(0, 1000, (n, 2))
-    data = np.hstack([measured, np.tile(np.r_[rpc.as_vector(), image_frame(rpc)], (n, 1))])
-    residual, (j_correction, j_point) = kind.evaluate([correction, point], data)
+    data = measured
+    model_rows = np.tile(rpc_model_rows([rpc]), (n, 1))
+    np.testing.assert_array_equal(model_rows[0], np.r_[rpc.as_vector(), image_frame(rpc)])
+    residual, (j_correction, j_point) = kind.evaluate([correction, point], data, constants=[model_rows])
     expected = np.stack(apply_correction(rpc, TRUE[0], *point.T), 1) - measured
     np.testing.assert_allclose(residual, expected, atol=1e-7)
     manifold = GeodeticPoint()

@@ -168,7 +168,11 @@ def test_rpc_kind_is_the_corrected_rpc_of_the_geodetic_point_and_matches_finite_
     n = len(group.data)
     corrections = rng.normal(0, 2.0, (n, 6))
     points = assembly.problem.parameter_sets["points"].values[group.indices[1]] + rng.normal(0, 3, (n, 3))
-    residual, _ = group.kind.evaluate([corrections, points], group.data)
+    # The constant rows of every observation: its image's RPC and the block's computation frame.
+    constants = [assembly.problem.constant_sets[name].values[index]
+                 for name, index in zip(group.constant_sets, group.constant_indices)]
+    assert group.constant_sets == ["rpc_models", "computation_frame"] and group.data.shape == (n, 2)
+    residual, _ = group.kind.evaluate([corrections, points], group.data, constants=constants)
     from pushbroom.geodesy.crs import geodetic_from_ecef
 
     lon, lat, h = geodetic_from_ecef(points @ sim.frame.frame_from_ecef + sim.frame.origin_ecef_m)
@@ -178,7 +182,8 @@ def test_rpc_kind_is_the_corrected_rpc_of_the_geodetic_point_and_matches_finite_
         np.testing.assert_allclose(residual[i], np.array([col, row]).ravel() - observed[i], atol=1e-8)
     # 1 m of ground: the RPC's own rounding (1e-9 px of 1500 px) stays below the differences; the
     # weakest entry (d col / d Z of views pitched along the track) still sees it at 1e-6
-    assert_jacobians_match(group.kind, [corrections, points], group.data, [[1e-3] * 6, [1.0] * 3], rtol=1e-5)
+    assert_jacobians_match(group.kind, [corrections, points], group.data, [[1e-3] * 6, [1.0] * 3], rtol=1e-5,
+                           constants=constants)
     assert RPC_SET in assembly.problem.parameter_sets
 
 
