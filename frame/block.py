@@ -150,6 +150,12 @@ class GroundPointTable:
     def __len__(self) -> int:
         return len(self.ids)
 
+    def subset(self, rows) -> "GroundPointTable":
+        """The points ``rows`` (indices or a mask), every field with them."""
+        return GroundPointTable(ids=np.asarray(self.ids)[rows], xyz=np.asarray(self.xyz)[rows],
+                                sigma=np.asarray(self.sigma)[rows], role=np.asarray(self.role)[rows],
+                                covariance=None if self.covariance is None else np.asarray(self.covariance)[rows])
+
 
 @dataclass
 class ImageObservationTable:

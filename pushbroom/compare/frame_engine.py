@@ -239,10 +239,7 @@ def _evaluate_image_models(entry: ModelEntry, block: FrameBlock, obs: _Observati
 
 
 def _subset_block(block: FrameBlock, keep: np.ndarray) -> FrameBlock:
-    gp = block.ground_points
-    table = GroundPointTable(ids=np.asarray(gp.ids)[keep], xyz=np.asarray(gp.xyz)[keep],
-                             sigma=np.asarray(gp.sigma)[keep], role=np.asarray(gp.role)[keep])
-    return replace(block, ground_points=table)
+    return replace(block, ground_points=block.ground_points.subset(keep))
 
 
 def _evaluate_rigorous(block: FrameBlock, obs: _Observations, control: np.ndarray, check: np.ndarray,

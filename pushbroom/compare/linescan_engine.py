@@ -15,7 +15,6 @@ from dataclasses import replace
 
 import numpy as np
 
-from frame.block import GroundPointTable
 from frame.bundle import BundleOptions
 
 from ..linescan.bundle import adjust_linescan_block
@@ -25,10 +24,7 @@ __all__ = ["evaluate_linescan_rigorous"]
 
 
 def _subset(block, keep):
-    gp = block.ground_points
-    table = GroundPointTable(ids=np.asarray(gp.ids)[keep], xyz=np.asarray(gp.xyz)[keep],
-                             sigma=np.asarray(gp.sigma)[keep], role=np.asarray(gp.role)[keep])
-    return replace(block, ground_points=table)
+    return replace(block, ground_points=block.ground_points.subset(keep))
 
 
 def evaluate_linescan_rigorous(block, obs, control, check, reference):

@@ -13,7 +13,9 @@
 - sigmas are kept per axis: east, north, up of the map and of the ENU frame differ by the
   meridian convergence (about the vertical) and the tilt of the vertical (well under a
   milliradian over a block of a few kilometres), so the per-axis sigmas are unchanged for
-  horizontally isotropic sigmas (sigma_x = sigma_y), the usual case for GNSS and control.
+  horizontally isotropic sigmas (sigma_x = sigma_y), the usual case for GNSS and control; the
+  covariances of correlated coordinates (``GroundPointTable.covariance``,
+  ``ImageTable.position_covariance``) are kept per axis likewise.
 
 The writers convert the adjusted results back with :func:`points_to_user` and
 :func:`eo_to_user`.  Differences at control and check points (report.json) are computed in the

@@ -16,6 +16,7 @@ import numpy as np
 from frame.block import FrameCameraSpec, ImageObservationTable, ImageTable
 from frame.self_calibration import DEGREE_SETS, MIN_DEGREE, model_for
 
+from .correlations import covariance_of_rows
 from .navigation import read_attitudes
 from .parts import ImagePart
 from .schema import (
@@ -205,8 +206,9 @@ def _read_images(context, cameras: dict):
     sigma = np.column_stack([IMAGES.values(table, f"sigma_{c}") for c in "xyz"]).reshape(-1, 3)
     opk, opk_sigma = read_attitudes(table, IMAGES, angle_names, crs=context.crs, positions=position, ids=ids,
                                     mounting=context.mounting, folder=context.folder)
-    return ImageTable(ids=ids, camera_ids=camera_ids, position=position, opk_rad=opk, position_sigma=sigma,
-                      opk_sigma_rad=opk_sigma), table.line_numbers
+    images = ImageTable(ids=ids, camera_ids=camera_ids, position=position, opk_rad=opk, position_sigma=sigma,
+                        opk_sigma_rad=opk_sigma, position_covariance=covariance_of_rows(table, IMAGES, sigma))
+    return images, table.line_numbers
 
 
 def empty_frame_part() -> FramePart:

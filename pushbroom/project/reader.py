@@ -37,6 +37,7 @@ from frame.block import AdjustmentSettings, FrameBlock, GroundPointTable
 from frame.errors import ProjectFormatError
 
 from ..geodesy.block_frame import to_computation_frame, validate_crs
+from .correlations import covariance_of_rows
 from .frame_reader import PUSHBROOM_REFUSAL, empty_frame_part, read_frame_part
 from .navigation import read_navigation
 from .parts import ImagePoints, ProjectContext
@@ -241,7 +242,8 @@ def _read_ground_points(folder: Path, parsed_crs) -> GroundPointTable:
     cells = coordinate_cells(parsed_crs)
     xyz = np.column_stack([GROUND_POINTS.values(table, c, cell) for c, cell in zip("xyz", cells)]).reshape(-1, 3)
     sigma = np.column_stack([GROUND_POINTS.values(table, f"sigma_{c}") for c in "xyz"]).reshape(-1, 3)
-    return GroundPointTable(ids=ids, xyz=xyz, sigma=sigma, role=GROUND_POINTS.values(table, "role"))
+    return GroundPointTable(ids=ids, xyz=xyz, sigma=sigma, role=GROUND_POINTS.values(table, "role"),
+                            covariance=covariance_of_rows(table, GROUND_POINTS, sigma))
 
 
 def _read_image_points(folder: Path, default_sigma: float) -> ImagePoints:

@@ -17,6 +17,7 @@ error, or would overflow the arithmetic):
 - times |t| <= 1e10 s (GPS or Unix seconds run to about 2e9);
 - pixel coordinates |v| <= 1e9 px, focal-plane lengths |v| <= 1e5 mm;
 - sigmas: 0 (fixed) or 1e-30 .. 1e6 in their unit, so that weights 1/sigma^2 stay below 1e60;
+- correlations of coordinates: -1 .. 1 (and positive definite together, :mod:`.correlations`);
 - image sizes 1 .. 10^6 px (width, height, detectors), rows of a line image 1 .. 10^9;
 - polynomial degrees and Lagrange orders <= 20, self-calibration degrees <= 10 (880
   parameters for ``fourier``), ``max_iterations`` <= 10^6.
@@ -62,7 +63,7 @@ __all__ = [
     "LINE_FREE", "DEFAULT_IMAGE_SIGMA_PX", "SIGMA_PX", "SIGMA_MM", "SELF_CALIBRATION_VALUE", "SELF_CALIBRATION_SIGMA",
     "SENSOR_KIND_KEYS",
     # CSV files
-    "EO_COLUMNS", "EO_SIGMA_COLUMNS", "OPK_COLUMNS", "NAV_COLUMNS", "IMAGES", "GROUND_POINTS", "IMAGE_POINTS", "STRIPS", "TRAJECTORY_CSV",
+    "EO_COLUMNS", "EO_SIGMA_COLUMNS", "OPK_COLUMNS", "NAV_COLUMNS", "CORRELATION", "IMAGES", "GROUND_POINTS", "IMAGE_POINTS", "STRIPS", "TRAJECTORY_CSV",
     "LINE_TIMES", "SATELLITE_IMAGES", "ROLES",
     # sensor model files
     "TRAJECTORY_SAMPLES", "MODEL_TYPE_KEY", "FRAME_MODEL", "LINESCAN_MODEL", "RPC_MODEL", "EMPIRICAL_MODELS",
@@ -284,13 +285,19 @@ def _eo_columns(sample_sigmas: SigmaCells | None = None) -> tuple:
 _ATTITUDES = (OPK_COLUMNS + tuple(f"sigma_{c}" for c in OPK_COLUMNS),
               NAV_COLUMNS + tuple(f"sigma_{c}" for c in NAV_COLUMNS))
 
-IMAGES = CsvSchema("images.csv", (Column("image", IdCells()), Column("camera", IdCells())) + _eo_columns(), _ATTITUDES)
+#: Correlation coefficients of weighted x, y, z (:mod:`.correlations`): optional, empty = 0.
+CORRELATION = NumberCells(Range(-1.0, 1.0), allow_empty=True)
+_CORRELATIONS = tuple(Column(c, CORRELATION, required=False) for c in ("corr_xy", "corr_xz", "corr_yz"))
+
+IMAGES = CsvSchema("images.csv", (Column("image", IdCells()), Column("camera", IdCells())) + _eo_columns()
+                   + _CORRELATIONS, _ATTITUDES)
 
 GROUND_POINTS = CsvSchema("ground_points.csv", (
     Column("point", IdCells()),
     *(Column(c, NumberCells(COORDINATE_M)) for c in "xyz"),
     *(Column(f"sigma_{c}", _SIGMA_M) for c in "xyz"),
     Column("role", ChoiceCells(ROLES)),
+    *_CORRELATIONS,
 ))
 
 IMAGE_POINTS = CsvSchema("image_points.csv", (
