@@ -437,7 +437,8 @@ class Linearization:
                     factor = factor * np.sqrt(weights[g])
                 self.residuals.append(np.einsum("nij,nj->ni", whitening, raw) * factor[:, None])
                 scale = np.broadcast_to(factor[:, None], raw.shape)
-                jac = [np.matmul(whitening, j) for j in jac]  # fresh arrays, scaled in place below
+                if with_jacobians:
+                    jac = [np.matmul(whitening, j) for j in jac]  # fresh arrays, scaled in place below
             else:
                 scale = group.active[:, None] / group.sigma
                 if robust:

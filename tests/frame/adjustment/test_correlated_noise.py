@@ -365,3 +365,38 @@ def test_the_diagonal_statistics_are_the_shortcut_of_the_general_ones(block):
     r, w = observation_tests(structure, lin, q, g)
     np.testing.assert_array_equal(r, redundancy_numbers(structure, lin, q, g))
     np.testing.assert_array_equal(w, w_statistics(lin.raw_residuals[g], bundle.problem.residual_groups[g].sigma, r))
+
+
+def test_the_linearization_whitens_a_correlated_group_with_its_activity_and_robust_weights(monkeypatch):
+    """r_w = sqrt(p) W r and J_w = sqrt(p) W J per observation, 0 for inactive ones, fixed columns 0."""
+    from frame.adjustment.manifolds import Euclidean
+    from frame.adjustment.normal_equations import Linearization, NormalEquationStructure
+    from frame.adjustment.problem import ParameterSet, Problem
+
+    for path in ("compiled", "numpy"):
+        if path == "numpy":
+            monkeypatch.setenv("PUSHBROOM_NO_CODEGEN", "1")
+        elif not kernels.available():
+            continue
+        n = 12
+        problem = Problem()
+        free = np.ones((4, 3), bool)
+        free[1, 2] = False
+        problem.add_parameter_set(ParameterSet("x", Euclidean(3), rng.standard_normal((4, 3)), free))
+        cov = _spd(n, 3, 0.2, rng)
+        index = rng.integers(0, 4, n)
+        observed = rng.standard_normal((n, 3))
+        group = problem.add_residual_group(ResidualGroup("g", euclidean_prior_kind(3), ["x"], [index], observed,
+                                                         covariance=cov, robust=True))
+        group.active[3] = False
+        p = rng.uniform(0.1, 1.0, n)
+        lin = Linearization(NormalEquationStructure(problem), weights=[p])
+        raw = problem.parameter_sets["x"].values[index] - observed
+        whitening = np.linalg.inv(np.linalg.cholesky(cov))
+        factor = np.sqrt(p) * group.active
+        np.testing.assert_allclose(lin.residuals[0], np.einsum("nij,nj->ni", whitening, raw) * factor[:, None],
+                                   rtol=1e-12, atol=1e-14)
+        jacobian = whitening * factor[:, None, None] * free[index][:, None, :]
+        np.testing.assert_allclose(lin.jacobians[0][0], jacobian, rtol=1e-12, atol=1e-14)
+        assert lin.cost() == pytest.approx(0.5 * np.sum(p * group.active * np.einsum(
+            "ni,nij,nj->n", raw, np.linalg.inv(cov), raw)), rel=1e-12)
