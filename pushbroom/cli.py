@@ -121,6 +121,7 @@ COMMAND_MODULES: list = [
     "pushbroom.commands.georef",
     "pushbroom.commands.ortho",
     "pushbroom.commands.rpc",
+    "pushbroom.commands.satellite_block",
 ]
 
 

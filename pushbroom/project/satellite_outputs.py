@@ -76,7 +76,8 @@ def satellite_report(result) -> dict:
     return {"satellite": {"images": [
         {"image": image.id, "sensor": image.sensor_id, "type": image.kind, "correction": image.correction,
          "model": model_file_name(image.id),
-         "rpc_fit_error_px": round(float(image.rpc_error_px), 6) if np.isfinite(image.rpc_error_px) else None}
+         # three significant digits: a fitted export is often within 1e-6 px, and 0 must mean exact
+         "rpc_fit_error_px": float(f"{image.rpc_error_px:.3g}") if np.isfinite(image.rpc_error_px) else None}
         for image in part.images]}}
 
 
@@ -94,7 +95,7 @@ def satellite_text(result) -> str:
     if part is None:
         return ""
     out = io.StringIO()
-    out.write("\n  Satellite images: corrections (sigma; - where not estimated)\n")
+    out.write("\n  Satellite images: the estimated corrections +- posterior sigma\n")
     for image in part.images:
         export = ("exact" if image.rpc_error_px == 0 else f"fitted, max error {image.rpc_error_px:.3g} px")
         out.write(f"  {image.id} ({image.kind}, {image.correction}): RPC00B {model_file_name(image.id)} ({export})\n")

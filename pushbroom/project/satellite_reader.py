@@ -25,6 +25,8 @@ from .schema import RPC_SENSOR, SATELLITE_IMAGES, SATELLITE_SENSOR
 __all__ = ["SatellitePart", "read_satellite_part"]
 
 _SENSOR_TABLES = {"rpc": RPC_SENSOR, "satellite": SATELLITE_SENSOR}
+#: The switches of a satellite sensor's physical corrections (None: the model file's own).
+PHYSICAL_CORRECTIONS = ("aberration", "light_time", "refraction")
 
 
 @dataclass
@@ -79,7 +81,7 @@ def _read_sensors(entries: list) -> dict:
     result = {}
     for where, table in entries:
         kind = table["type"]
-        misplaced = [k for k in ("aberration", "refraction") if kind == "rpc" and k in table]
+        misplaced = [k for k in PHYSICAL_CORRECTIONS if kind == "rpc" and k in table]
         if misplaced:
             raise where.key(misplaced[0]).error(
                 f'expected {misplaced[0]} only in a sensor of type = "satellite" (a correction of the rigorous '
@@ -87,7 +89,7 @@ def _read_sensors(entries: list) -> dict:
         values = _SENSOR_TABLES[kind].read(table, where)
         result[values["id"]] = SatelliteSensorSpec(
             id=values["id"], type=kind, correction=values["correction"],
-            **({"aberration": values["aberration"], "refraction": values["refraction"]} if kind == "satellite" else {}))
+            **({k: values[k] for k in PHYSICAL_CORRECTIONS} if kind == "satellite" else {}))
     return result
 
 

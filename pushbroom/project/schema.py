@@ -225,8 +225,10 @@ RPC_SENSOR = Table(SENSOR_KIND_KEYS.keys + (
 
 SATELLITE_SENSOR = Table(SENSOR_KIND_KEYS.keys + (
     Key("correction", Choice(SATELLITE_CORRECTIONS), "attitude"),
-    Key("aberration", Boolean(), True),
-    Key("refraction", Boolean(), True),
+    # absent: what the model file's product assumes (WorldView, DIMAP: all three; a CSM ISD: none)
+    Key("aberration", Boolean(), None),
+    Key("light_time", Boolean(), None),
+    Key("refraction", Boolean(), None),
 ))
 
 _DEGREE = Integer(-1, DEGREE_MAXIMUM)

@@ -162,6 +162,9 @@ class SatelliteImagesComponent(ImageComponent):
         self.counts = counts
 
     def _check_body(self, model, image_id):
+        if not model.body.is_earth:
+            raise InputError(f"satellite image {image_id!r}: its model images {model.body.name!r}; the satellite images "
+                             "of a block are images of the Earth (their ground points are in the project's crs)")
         body = model.body.ellipsoid
         ours = getattr(self.frame, "ellipsoid", None)
         if body is None or ours is None or abs(body.a_m - ours.a_m) > 1.0 or abs(body.b_m - ours.b_m) > 1.0:

@@ -25,15 +25,18 @@ class SatelliteSensorSpec:
     ``correction`` is what the adjustment estimates per image: for ``rpc`` ``"shift"``,
     ``"shift_drift"`` or ``"affine"`` (in image space); for ``satellite`` ``"attitude"`` (3 bias
     angles), ``"attitude_rate"`` (bias and rate) or ``"attitude_position"`` (bias, rate and a
-    position offset).  ``aberration`` and ``refraction`` (satellite only) switch the velocity
-    aberration and atmospheric refraction corrections of the rigorous model.
+    position offset).  ``aberration``, ``light_time`` and ``refraction`` (satellite only) switch
+    the velocity aberration, light time and atmospheric refraction corrections of the rigorous
+    model; None keeps what the model file's product assumes (WorldView and DIMAP: all three, a
+    CSM ISD: none, its ephemeris being corrected already).
     """
 
     id: str
-    type: str                 # "rpc" or "satellite"
+    type: str                         # "rpc" or "satellite"
     correction: str
-    aberration: bool = True   # satellite only
-    refraction: bool = True   # satellite only
+    aberration: bool | None = None    # satellite only
+    light_time: bool | None = None    # satellite only
+    refraction: bool | None = None    # satellite only
 
 
 @dataclass

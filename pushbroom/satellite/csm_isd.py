@@ -33,7 +33,8 @@ docs/line-sensor.md, checked against the values of usgscsm's own tests):
 - both resampled tables are interpolated by Lagrange polynomials of degree 7 whose windows
   shrink near the ends (:func:`pushbroom.linesensor.interpolation.lagrange_window`).
 - ``radii`` (semimajor, semiminor; km unless ``unit`` says m): the body's ellipsoid; its name
-  from ``naif_keywords.BODY_CODE`` where known.
+  from ``naif_keywords.BODY_CODE`` where known (the Earth, 399, with the WGS 84 radii is
+  :data:`pushbroom.linesensor.EARTH`).
 
 No physical correction is applied (ISD ephemerides come corrected for light time and
 aberration).  Every error is a :class:`~frame.errors.ProjectFormatError` naming the file and
@@ -53,7 +54,7 @@ from scipy.spatial.transform import Rotation
 
 from frame.errors import InputError, ProjectFormatError
 
-from ..linesensor.body import Body, body_from_radii
+from ..linesensor.body import EARTH, Body, body_from_radii
 from ..linesensor.corrections import Corrections
 from ..linesensor.datation import LineDatation
 from ..linesensor.interpolation import hermite_resample, slerp_resample, uniform_times
@@ -190,6 +191,8 @@ def _body(isd: _Isd) -> Body:
     b = isd.number("radii.semiminor", positive=True) * factor
     code = isd.get("naif_keywords.BODY_CODE", None, required=False)
     name = NAIF_BODIES.get(code, f"body of {isd.path.name}") if isinstance(code, int) else f"body of {isd.path.name}"
+    if name == "Earth" and abs(a - EARTH.ellipsoid.a_m) < 1.0 and abs(b - EARTH.ellipsoid.b_m) < 1.0:
+        return EARTH  # WGS 84 with the Earth's spin and its geodetic CRSs
     try:
         return body_from_radii(name, a, b)
     except InputError as exc:

@@ -10,7 +10,8 @@
   ``detector_center`` (0, y0 / p + 0.5)), ``focal_length`` the principal distance;
 - ``instrument_position`` the ephemeris (m), ``instrument_pointing`` the camera_from_world
   quaternions [w, x, y, z] at the attitude times, ``body_rotation`` the identity (the positions
-  are given in the body-fixed frame already), ``radii`` WGS 84 in metres.
+  are given in the body-fixed frame already), ``radii`` WGS 84 in metres, ``naif_keywords.BODY_CODE``
+  399 (the Earth).
 
 Read back, the model is the simulated one to the reader's resampling (cubic Hermite with the
 ephemeris velocities, spherical interpolation of the pointing): a few millimetres and a few
@@ -73,6 +74,7 @@ def csm_isd_of(model, n_velocity_step_s: float = 1e-3) -> dict:
         "starting_detector_sample": 0.0,
         "detector_sample_summing": 1.0,
         "radii": {"semimajor": model.body.ellipsoid.a_m, "semiminor": model.body.ellipsoid.b_m, "unit": "m"},
+        "naif_keywords": {"BODY_CODE": 399},
         "instrument_position": {"ephemeris_times": (CENTER_EPHEMERIS_TIME_S + t_eph).tolist(),
                                 "positions": positions.tolist(), "velocities": velocities.tolist(), "unit": "m"},
         "instrument_pointing": {"ephemeris_times": (CENTER_EPHEMERIS_TIME_S + t_att).tolist(),
