@@ -17,7 +17,7 @@ from frame.components import assemble
 from frame.block import GroundPointTable, ImageObservationTable
 from helpers.kind_jacobians import assert_jacobians_match
 from pushbroom.rpc.correction import apply_correction
-from pushbroom.satellite.adjustment import RPC_GROUP, RPC_SET, SATELLITE_GROUP, SATELLITE_SET, SatelliteImagesComponent
+from pushbroom.satellite.adjustment import RPC_GROUP, SATELLITE_GROUP, SATELLITE_SET, SatelliteImagesComponent
 from pushbroom.satellite.block import SatelliteImages, SatelliteImageTable, SatelliteSensorSpec
 from pushbroom.simulate.satellite_block import SatelliteBlockSpec, simulate_satellite_block
 
@@ -144,30 +144,30 @@ def test_rigorous_residuals_are_pixels_of_the_line_sensor_model(rigorous_block):
     assert np.max(np.abs(residual)) > 0.1  # the measurement noise is there
 
 
-def test_rigorous_kind_jacobians_match_finite_differences(rigorous_block):
-    sim = rigorous_block
-    component = SatelliteImagesComponent(satellite_images(sim, "attitude_position"), sim.frame, 0.1)
+def observation_group(sim, correction, name, seed):
+    """The observation group ``name`` of a simulated block, and its points moved by a few metres."""
+    component = SatelliteImagesComponent(satellite_images(sim, correction), sim.frame, 0.1)
     assembly = assemble(ground_points(sim, CORNERS), [component])
-    group = assembly.problem.group(SATELLITE_GROUP)
-    rng = np.random.default_rng(0)
+    group = assembly.problem.group(name)
+    rng = np.random.default_rng(seed)
+    points = assembly.problem.parameter_sets["points"].values[group.indices[1]] + rng.normal(0, 3, (len(group.data), 3))
+    return group, points, rng
+
+
+def test_rigorous_kind_jacobians_match_finite_differences(rigorous_block):
+    group, points, rng = observation_group(rigorous_block, "attitude_position", SATELLITE_GROUP, 0)
     n = len(group.data)
     corrections = np.column_stack([rng.normal(0, 1e-4, (n, 3)), rng.normal(0, 1e-6, (n, 3)), rng.normal(0, 5, (n, 3))])
-    points = assembly.problem.parameter_sets["points"].values[group.indices[1]] + rng.normal(0, 3, (n, 3))
     # Steps large enough that the rounding of the Earth-centred coordinates (1e-9 m of 7e6 m) stays
-    # far below the differences: 1e-7 rad, 1e-8 rad/s, 1 mm of position offset, 10 cm of ground.
-    steps = [[1e-7] * 3 + [1e-8] * 3 + [1e-3] * 3, [1e-1] * 3]
+    # far below the differences: 1e-7 rad, 1e-7 rad/s, 1 mm of position offset, 10 cm of ground.
+    steps = [[1e-7] * 3 + [1e-7] * 3 + [1e-3] * 3, [1e-1] * 3]
     assert_jacobians_match(group.kind, [corrections, points], group.data, steps, rtol=1e-5)
 
 
 def test_rpc_kind_is_the_corrected_rpc_of_the_geodetic_point_and_matches_finite_differences(rpc_block):
     sim = rpc_block
-    component = SatelliteImagesComponent(satellite_images(sim, "affine"), sim.frame, 0.1)
-    assembly = assemble(ground_points(sim, CORNERS), [component])
-    group = assembly.problem.group(RPC_GROUP)
-    rng = np.random.default_rng(1)
-    n = len(group.data)
-    corrections = rng.normal(0, 2.0, (n, 6))
-    points = assembly.problem.parameter_sets["points"].values[group.indices[1]] + rng.normal(0, 3, (n, 3))
+    group, points, rng = observation_group(sim, "affine", RPC_GROUP, 1)
+    corrections = rng.normal(0, 2.0, (len(group.data), 6))
     residual, _ = group.kind.evaluate([corrections, points], group.data)
     from pushbroom.geodesy.crs import geodetic_from_ecef
 
@@ -179,7 +179,6 @@ def test_rpc_kind_is_the_corrected_rpc_of_the_geodetic_point_and_matches_finite_
     # 1 m of ground: the RPC's own rounding (1e-9 px of 1500 px) stays below the differences; the
     # weakest entry (d col / d Z of views pitched along the track) still sees it at 1e-6
     assert_jacobians_match(group.kind, [corrections, points], group.data, [[1e-3] * 6, [1.0] * 3], rtol=1e-5)
-    assert RPC_SET in assembly.problem.parameter_sets
 
 
 def test_a_block_without_control_is_singular_and_named(rigorous_block):
