@@ -211,3 +211,51 @@ def test_frame_and_rpc_images_in_one_block():
     np.testing.assert_allclose(result.eo_position, positions, atol=0.3)  # GNSS free: the points place them
     assert np.max(np.abs(result.eo_opk_rad)) < 1e-3
     assert len(result.residuals_px) == len(observations) and len(part.residuals_px) == len(sim.observations)
+
+
+def test_pushbroom_strips_and_rpc_images_in_one_block():
+    """A simulated ADS block (its local frame taken as the east-north-up frame of a place) and two RPC
+    views of its points: one adjustment, the RPC shifts recovered, the check points as good as
+    without the satellite images."""
+    from dataclasses import replace
+
+    from pushbroom.geodesy.crs import ComputationFrame, geodetic_from_ecef
+    from pushbroom.georef.adapters import SatelliteSensor
+    from pushbroom.linescan.bundle import adjust_linescan_block
+    from pushbroom.rpc.fit import fit_rpc_to_sensor
+    from pushbroom.simulate.ads_block import AdsBlockSpec, simulate_ads_block
+    from pushbroom.simulate.satellite_block import satellite_views
+
+    ads = simulate_ads_block(AdsBlockSpec(strips=2, length_m=800.0, tie_spacing_m=200.0, check_points=6, seed=5))
+    frame = ComputationFrame.enu_at("EPSG:4979", 13.5, 39.75, 0.0)
+    ids = np.array(sorted(ads.true_points))
+    xyz = np.array([ads.true_points[p] for p in ids])
+    lon, lat, h = geodetic_from_ecef(xyz @ frame.frame_from_ecef + frame.origin_ecef_m)
+    spec = SatelliteBlockSpec(kind="rpc", pitch_deg=(-15.0, 15.0), target_lon_deg=float(lon.mean()),
+                              target_lat_deg=float(lat.mean()))
+    rng = np.random.default_rng(8)
+    models, observations, shifts = [], [], []
+    for k, view in enumerate(satellite_views(spec)):
+        rpc, _ = fit_rpc_to_sensor(SatelliteSensor(view), (h.min() - 100.0, h.max() + 100.0))
+        shift = rng.uniform(-3.0, 3.0, 2)
+        col, row = rpc.project(lon, lat, h)
+        observations += [(p, f"sat{k}", c + shift[0] + rng.normal(0, 0.05), r + shift[1] + rng.normal(0, 0.05))
+                         for p, c, r in zip(ids, col, row)]
+        models.append(rpc)
+        shifts.append(shift)
+    satellite = SatelliteImages(
+        {"sat": SatelliteSensorSpec("sat", "rpc", "shift")},
+        SatelliteImageTable(np.array(["sat0", "sat1"]), np.array(["sat", "sat"]), [None, None], models),
+        ImageObservationTable(np.array([o[0] for o in observations]), np.array([o[1] for o in observations]),
+                              np.array([[o[2], o[3]] for o in observations]), np.full(len(observations), 0.05)))
+    alone = adjust_linescan_block(replace(ads.block, computation_frame=frame))
+    both = adjust_project_block(replace(ads.block, computation_frame=frame, satellite=satellite))
+    assert both.converged and 0.7 < both.sigma0 < 1.3
+    part = both.components["satellite"]
+    for image, shift in zip(part.images, shifts):
+        # the ADS block's control (4 corners) places the ground: the shifts to a few hundredths of a pixel
+        assert np.all(np.abs(image.values[[0, 3]] - shift) < 3 * image.sigma[[0, 3]] + 1e-3)
+        assert np.all(image.sigma[[0, 3]] < 0.05)
+    for axis in "xyz":
+        assert both.check["rmse"][axis] < 1.2 * alone.check["rmse"][axis] + 0.01
+    assert both.boresight_rad is not None and len(part.residuals_px) == len(observations)
