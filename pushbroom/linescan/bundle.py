@@ -427,7 +427,7 @@ class LinescanResult:
 
 
 def _pose_elements(model, s, t, base=None):
-    position, rotation = model.pose(s, t) if base is None else model.pose_from_base(s, t, *base)
+    position, rotation = model.pose(s, t, base)
     return np.hstack([position, np.stack(opk_from_rotation(rotation), axis=1)])
 
 

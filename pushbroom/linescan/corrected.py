@@ -18,20 +18,25 @@ import numpy as np
 
 from frame.adjustment.manifolds import Euclidean
 from frame.adjustment.problem import ParameterSet
-from frame.rotation import rotation_matrix
 
 from .symbolic import opk_rotation_sx
 
-__all__ = ["BORESIGHT_SET", "base_pose_data", "add_boresight_set", "compose_sx", "compose"]
+__all__ = ["BORESIGHT_SET", "base_pose_data", "add_boresight_set", "compose_sx"]
 
 BORESIGHT_SET = "boresight"
 
 
-def base_pose_data(strips, strip_index, t) -> np.ndarray:
-    """Interpolated samples (n, 12) = X_b (m), M_b row-major at times t of strips ``strip_index``."""
+def base_pose_data(strips, strip_index, t, base=None) -> np.ndarray:
+    """Interpolated samples (n, 12) = X_b (m), M_b row-major at times t of strips ``strip_index``.
+
+    ``base``: (positions (n, 3), rotations (n, 3, 3)) already interpolated at t (one strip).
+    """
     strip_index = np.asarray(strip_index, dtype=np.int64)
     t = np.asarray(t, dtype=float)
     out = np.empty((len(t), 12))
+    if base is not None and base[0] is not None:
+        out[:, 0:3], out[:, 3:12] = base[0], np.asarray(base[1]).reshape(-1, 9)
+        return out
     for s in np.unique(strip_index):  # loop over strips (few), vectorised inside
         sel = strip_index == s
         position, rotation = strips[s].samples.pose(t[sel])
@@ -52,13 +57,3 @@ def compose_sx(base, position_correction, attitude_correction, boresight):
     rotation = opk_rotation_sx(boresight[0], boresight[1], boresight[2]) @ base_rotation @ opk_rotation_sx(
         attitude_correction[0], attitude_correction[1], attitude_correction[2])
     return base[0:3] + position_correction, rotation
-
-
-def compose(base_position, base_rotation, position_correction, attitude_correction, boresight):
-    """Numeric form of :func:`compose_sx` for n times: arrays (n, 3), (n, 3, 3), (n, 3), (n, 3), (3,)."""
-    bore = rotation_matrix(*np.asarray(boresight, dtype=float))
-    rotation = np.matmul(bore, base_rotation)
-    if np.any(attitude_correction):  # skipped for models without attitude correction (the common case)
-        correction = rotation_matrix(attitude_correction[:, 0], attitude_correction[:, 1], attitude_correction[:, 2])
-        rotation = rotation @ correction
-    return base_position + position_correction, rotation

@@ -22,7 +22,7 @@ from frame.adjustment.manifolds import Euclidean
 from frame.adjustment.problem import ParameterSet
 from frame.errors import InputError
 
-from .corrected import BORESIGHT_SET, add_boresight_set, base_pose_data, compose, compose_sx
+from .corrected import BORESIGHT_SET, add_boresight_set, base_pose_data, compose_sx
 from .trajectory import TrajectoryModel
 
 __all__ = ["GnssImuTrajectory"]
@@ -59,16 +59,16 @@ class GnssImuTrajectory(TrajectoryModel):
                                                ids=[s.id for s in self.strips]))
         add_boresight_set(problem, self.sensor_ids, self.estimate_boresight)
 
-    def image_inputs(self, strip_index, t):
+    def image_inputs(self, strip_index, t, base=None):
         strip_index = np.asarray(strip_index, dtype=np.int64)
         mid = np.array([s.t_mid for s in self.strips])[strip_index]
         half = np.array([s.half_span for s in self.strips])[strip_index]
-        data = np.hstack([base_pose_data(self.strips, strip_index, t), ((np.asarray(t) - mid) / half)[:, None]])
+        data = np.hstack([base_pose_data(self.strips, strip_index, t, base), ((np.asarray(t) - mid) / half)[:, None]])
         return ([Euclidean(self.block_dim), Euclidean(3)], [SET, BORESIGHT_SET],
                 [strip_index, self.strip_sensor[strip_index]], data)
 
     def _corrections(self, c, tau, power):
-        """Position and attitude corrections from a coefficient vector and tau (SX or numeric)."""
+        """Position and attitude corrections from a coefficient vector and tau (SX)."""
         position = [0, 0, 0]
         attitude = [0, 0, 0]
         for k in range(self.position_degree + 1):
@@ -86,21 +86,3 @@ class GnssImuTrajectory(TrajectoryModel):
     def strip_parameters(self, strip_index: int):
         """(set name, block indices) that the pose of one strip depends on."""
         return [(SET, [strip_index]), (BORESIGHT_SET, [int(self.strip_sensor[strip_index])])]
-
-    def base(self, strip_index: int, t):
-        """The interpolated GNSS/IMU samples (positions, rotations) at times t of one strip."""
-        return self.strips[strip_index].samples.pose(t)
-
-    def pose(self, strip_index: int, t):
-        return self.pose_from_base(strip_index, t, *self.strips[strip_index].samples.pose(t))
-
-    def pose_from_base(self, strip_index: int, t, base_position, base_rotation):
-        """The pose at times t given the interpolated samples there (reused by covariance propagation)."""
-        strip = self.strips[strip_index]
-        tau = strip.tau(t)
-        c = self.values(SET)[strip_index]
-        position, attitude = self._corrections(c, tau, lambda x, k: x**k)
-        position = np.stack([np.broadcast_to(p, tau.shape) for p in position], axis=1).astype(float)
-        attitude = np.stack([np.broadcast_to(a, tau.shape) for a in attitude], axis=1).astype(float)
-        boresight = self.values(BORESIGHT_SET)[self.strip_sensor[strip_index]]
-        return compose(base_position, base_rotation, position, attitude, boresight)

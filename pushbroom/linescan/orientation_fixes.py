@@ -30,7 +30,7 @@ from frame.adjustment.priors import euclidean_prior_kind
 from frame.adjustment.problem import ParameterSet, ResidualGroup, ResidualKind, residual_kind
 from frame.errors import InputError
 
-from .corrected import BORESIGHT_SET, add_boresight_set, base_pose_data, compose, compose_sx
+from .corrected import BORESIGHT_SET, add_boresight_set, base_pose_data, compose_sx
 from ..linesensor.interpolation import lagrange_weights_uniform
 from .trajectory import TrajectoryModel
 
@@ -109,10 +109,10 @@ class OrientationFixesTrajectory(TrajectoryModel):
         weights = lagrange_weights_uniform(u - start, self.order)
         return self.fix_offset[strip_index] + start, weights
 
-    def image_inputs(self, strip_index, t):
+    def image_inputs(self, strip_index, t, base=None):
         strip_index = np.asarray(strip_index, dtype=np.int64)
         start, weights = self._window(strip_index, t)
-        data = np.hstack([base_pose_data(self.strips, strip_index, t), weights])
+        data = np.hstack([base_pose_data(self.strips, strip_index, t, base), weights])
         m = self.order + 1
         return ([Euclidean(6)] * m + [Euclidean(3)], [SET] * m + [BORESIGHT_SET],
                 [start + j for j in range(m)] + [self.strip_sensor[strip_index]], data)
@@ -126,18 +126,3 @@ class OrientationFixesTrajectory(TrajectoryModel):
         """(set name, block indices) that the pose of one strip depends on."""
         fixes = range(int(self.fix_offset[strip_index]), int(self.fix_offset[strip_index + 1]))
         return [(SET, list(fixes)), (BORESIGHT_SET, [int(self.strip_sensor[strip_index])])]
-
-    def base(self, strip_index: int, t):
-        """The interpolated GNSS/IMU samples (positions, rotations) at times t of one strip."""
-        return self.strips[strip_index].samples.pose(t)
-
-    def pose(self, strip_index: int, t):
-        return self.pose_from_base(strip_index, t, *self.strips[strip_index].samples.pose(t))
-
-    def pose_from_base(self, strip_index: int, t, base_position, base_rotation):
-        """The pose at times t given the interpolated samples there (reused by covariance propagation)."""
-        start, weights = self._window(np.full(len(t), strip_index), t)
-        fixes = self.values(SET)[start[:, None] + np.arange(self.order + 1)]  # (n, m, 6)
-        correction = np.einsum("nj,njk->nk", weights, fixes)
-        boresight = self.values(BORESIGHT_SET)[self.strip_sensor[strip_index]]
-        return compose(base_position, base_rotation, correction[:, 0:3], correction[:, 3:6], boresight)

@@ -21,7 +21,6 @@ import numpy as np
 from frame.adjustment.manifolds import Euclidean
 from frame.adjustment.problem import ParameterSet, ResidualGroup, ResidualKind, residual_kind
 from frame.errors import InputError
-from frame.rotation import rotation_matrix
 
 from .symbolic import opk_rotation_sx, polynomial_sx
 from .trajectory import TrajectoryModel
@@ -91,8 +90,9 @@ class PolynomialTrajectory(TrajectoryModel):
         return residual_kind(("polynomial_samples", d), lambda: ResidualKind(
             f"polynomial_samples_{d}", [Euclidean(self.n_coefficients)], 7, residual))
 
-    def image_inputs(self, strip_index, t):
-        """Inputs of image observations of strips ``strip_index`` (n,) at times t (n,)."""
+    def image_inputs(self, strip_index, t, base=None):
+        """Inputs of image observations of strips ``strip_index`` (n,) at times t (n,) (no base: the
+        polynomial model does not build on the samples)."""
         strip_index = np.asarray(strip_index, dtype=np.int64)
         tau = (np.asarray(t) - np.array([s.t_mid for s in self.strips])[strip_index]) / \
             np.array([s.half_span for s in self.strips])[strip_index]
@@ -110,16 +110,5 @@ class PolynomialTrajectory(TrajectoryModel):
         """(set name, block indices) that the pose of one strip depends on."""
         return [(SET, [strip_index])]
 
-    def pose_from_base(self, strip_index: int, t, base_position=None, base_rotation=None):
-        """As :meth:`pose`: the polynomial model has no base (the interface of the other models)."""
-        return self.pose(strip_index, t)
-
     def base(self, strip_index: int, t):
-        return None, None
-
-    def pose(self, strip_index: int, t):
-        strip = self.strips[strip_index]
-        tau = strip.tau(t)
-        c = self.values(SET)[strip_index].reshape(6, self.degree + 1)
-        e = (tau[:, None] ** np.arange(self.degree + 1)) @ c.T  # (n, 6)
-        return e[:, 0:3], rotation_matrix(e[:, 3], e[:, 4], e[:, 5])
+        return None

@@ -14,9 +14,11 @@ Interface of a model (see :mod:`.polynomial`, :mod:`.gnss_imu`, :mod:`.orientati
   samples, constraints);
 - ``image_inputs(strip_index, t)``: for image observations at times t of one strip, the
   parameter sets and block indices they read and the per-observation data of the pose;
-- ``pose_sx(blocks, data)``: the symbolic pose (X_c, M) from those blocks and data;
-- ``pose(strip_index, t)``: the numeric pose (positions (n, 3), rotations (n, 3, 3)) at the
-  current parameter values;
+- ``pose_sx(blocks, data)``: the symbolic pose (X_c, M) from those blocks and data: the one
+  definition of the model's EO(t);
+- ``pose(strip_index, t, base=None)``: the numeric pose (positions (n, 3), rotations (n, 3, 3))
+  at the current parameter values, ``pose_sx`` evaluated by generated code (:meth:`TrajectoryModel.pose`);
+  ``base``: the strip's interpolated GNSS/IMU samples at t when the caller has them already;
 - ``key``: what identifies its residual kind (model and degrees).
 """
 
@@ -24,8 +26,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import casadi as ca
 import numpy as np
 
+from frame.adjustment.codegen import generated_function
 from frame.errors import InputError
 from frame.rotation import rotation_matrix
 
@@ -101,6 +105,29 @@ class TrajectoryModel:
 
     def values(self, name: str) -> np.ndarray:
         return self.problem.parameter_sets[name].values
+
+    def base(self, strip_index: int, t):
+        """The interpolated GNSS/IMU samples (positions, rotations) at times t of one strip, or None
+        for a model that does not build on them."""
+        return self.strips[strip_index].samples.pose(t)
+
+    def pose(self, strip_index: int, t, base=None):
+        """Positions (n, 3) and rotations M (n, 3, 3) of one strip at times t (n,): :meth:`pose_sx`
+        at the current values, evaluated in bulk by generated code; ``base``: :meth:`base` at t."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        manifolds, set_names, indices, data = self.image_inputs(np.full(len(t), strip_index, dtype=np.int64), t, base)
+        values = [self.values(name)[index] for name, index in zip(set_names, indices)]
+        position, rotation = self._pose_function(manifolds).broadcast(*values, data)
+        return position[:, :, 0], rotation
+
+    def _pose_function(self, manifolds):
+        def build():
+            blocks = [ca.SX.sym(f"block{i}", m.ambient_dim) for i, m in enumerate(manifolds)]
+            data = ca.SX.sym("data", max(self.n_pose_data, 1))
+            position, rotation = self.pose_sx(blocks, data)
+            name = "trajectory_pose_" + "_".join(str(k).replace("-", "m") for k in self.key)  # a C identifier
+            return ca.Function(name, [*blocks, data], [position, rotation])
+        return generated_function(("trajectory_pose",) + tuple(self.key), build)
 
     def breakpoints(self, strip_index: int) -> np.ndarray:
         """Times where the strip's pose is smooth only piecewise: its samples (the interpolation's joints)."""
