@@ -30,7 +30,7 @@ import numpy as np
 
 from frame.errors import InputError, ProjectFormatError
 
-__all__ = ["RPC", "Localization", "monomials", "polynomial", "GDAL_PIXEL_SHIFT",
+__all__ = ["RPC", "Localization", "monomial_terms", "monomials", "polynomial", "GDAL_PIXEL_SHIFT",
            "COEFFICIENT_LIMIT", "OFFSET_LIMITS", "SCALE_LIMITS", "DOMAIN_LIMIT", "STATUS_NAMES", "STATUS_OK",
            "STATUS_OUTSIDE_DOMAIN", "STATUS_NOT_FINITE", "STATUS_NOT_CONVERGED"]
 
@@ -74,29 +74,35 @@ _SCALAR_NAMES = (
 )  # fmt: skip
 
 
+def monomial_terms(L, P, H) -> list:
+    """The 20 RPC00B monomials of normalised (L, P, H) in the order of the standard, as a list.
+
+    1, L, P, H, LP, LH, PH, L^2, P^2, H^2, PLH, L^3, LP^2, LH^2, L^2P, P^3, PH^2, L^2H, P^2H, H^3.
+    Only * on its arguments: the same list for numpy arrays and for CasADi SX; the one place
+    that states the order.
+    """
+    return [1.0 + 0.0 * L, L, P, H, L * P, L * H, P * H, L * L, P * P, H * H,
+            P * L * H, L * L * L, L * P * P, L * H * H, L * L * P, P * P * P, P * H * H, L * L * H, P * P * H,
+            H * H * H]  # fmt: skip
+
+
 def monomials(L, P, H) -> np.ndarray:
     """The 20 RPC00B monomials of normalised (L, P, H), shape ``L.shape + (20,)``."""
     L, P, H = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (L, P, H)))
-    one = np.ones_like(L)
-    return np.stack(
-        [one, L, P, H, L * P, L * H, P * H, L * L, P * P, H * H,
-         P * L * H, L ** 3, L * P * P, L * H * H, L * L * P, P ** 3, P * H * H, L * L * H, P * P * H, H ** 3],
-        axis=-1,
-    )  # fmt: skip
+    return np.stack(monomial_terms(L, P, H), axis=-1)
 
 
 def polynomial(c, L, P, H):
-    """c . m(L, P, H) evaluated term by term (no (n, 20) intermediate).
+    """c . m(L, P, H) of the monomials of :func:`monomial_terms`.
 
     Only + and * on its arguments: the same code evaluates numpy arrays and builds the CasADi SX
     of :func:`pushbroom.rpc.residuals.rpc_projection_sx`.
     """
-    return (
-        c[0] + c[1] * L + c[2] * P + c[3] * H + c[4] * L * P + c[5] * L * H + c[6] * P * H
-        + c[7] * L * L + c[8] * P * P + c[9] * H * H + c[10] * P * L * H + c[11] * L ** 3
-        + c[12] * L * P * P + c[13] * L * H * H + c[14] * L * L * P + c[15] * P ** 3
-        + c[16] * P * H * H + c[17] * L * L * H + c[18] * P * P * H + c[19] * H ** 3
-    )
+    terms = monomial_terms(L, P, H)
+    total = c[0] * terms[0]
+    for k in range(1, 20):
+        total = total + c[k] * terms[k]
+    return total
 
 
 class Localization(NamedTuple):
