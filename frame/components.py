@@ -98,6 +98,12 @@ class IntersectionRays:
     sigma_mm: np.ndarray
     image_index: np.ndarray | None = None
 
+    def valid(self) -> np.ndarray:
+        """Per observation (or per ray): True where every number of its ray is finite."""
+        r = self.per_observation()
+        return (np.all(np.isfinite(r.xy_mm), axis=1) & np.all(np.isfinite(r.positions), axis=1)
+                & np.all(np.isfinite(r.rotations.reshape(len(r.rotations), -1)), axis=1) & np.isfinite(r.sigma_mm))
+
     def per_observation(self) -> "IntersectionRays":
         if self.image_index is None:
             return self
@@ -302,13 +308,17 @@ def _approximate_points(points: BlockPoints, components, point_index, failure_no
             index.append(pi)
     if not rays:
         return xyz
-    if len(rays) == 1:
+    if len(rays) == 1 and rays[0].valid().all():
         r, pi = rays[0], index[0]
     else:
         parts = [r.per_observation() for r in rays]
         r = IntersectionRays(*(np.concatenate([getattr(p, name) for p in parts]) for name in (
             "xy_mm", "positions", "rotations", "focal_length_mm", "principal_point_mm", "sigma_mm")))
         pi = np.concatenate(index)
+        valid = r.valid()  # rays a component could not cast (nan) are left out
+        r = IntersectionRays(*(getattr(r, name)[valid] for name in (
+            "xy_mm", "positions", "rotations", "focal_length_mm", "principal_point_mm", "sigma_mm")))
+        pi = pi[valid]
     inter = intersect_points(pi, r.xy_mm, r.positions, r.rotations, r.focal_length_mm, r.principal_point_mm,
                              sigma_mm=r.sigma_mm, n_points=len(points), image_index=r.image_index,
                              iterations=0)  # approximate values: the linear closest point of the rays is close enough

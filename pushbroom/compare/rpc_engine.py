@@ -20,7 +20,7 @@ import numpy as np
 
 from frame.errors import NotSolvableError
 
-from ..rpc.block import intersect
+from ..rpc.intersection import intersect
 from ..rpc.refine import ControlPoints, refine
 
 __all__ = ["evaluate_rpc", "REFINEMENTS"]

@@ -1,17 +1,16 @@
 """RPC block adjustment: image-space corrections of several RPC images with tie and control points.
 
+The API form of the satellite images of a block (:mod:`pushbroom.satellite.adjustment`, the
+component every project block with RPC images uses): the images are RPC images of one sensor
+with the correction ``model``; the ground points live in the east-north-up frame at the
+centre of the control points, control coordinates are weighted observations in metres (east,
+north, up; a sigma of 0 holds the coordinate fixed), and the shared core solves it (points
+eliminated by the Schur complement, Levenberg-Marquardt).  The results come back in lon, lat, h.
+
 Unknowns: one correction per image (:mod:`pushbroom.rpc.correction`, the free coefficients of
-the chosen model) and every ground point (lon, lat, h), updated in metres east, north, up.
-Observations:
-
-- every image point:  corrected RPC projection of its ground point - measured (col, row), px;
-- every control point coordinate: a weighted observation of its ground point (sigma in metres,
-  east, north, up; a sigma of 0 holds the coordinate fixed).
-
-The ground points are eliminated by the Schur complement of the shared adjustment core (the
-reduced normal equations hold the corrections only), and solved by its Levenberg-Marquardt
-(:func:`frame.adjustment.solver.solve`).  Tie points start from a vectorised least-squares
-intersection of their rays with the uncorrected RPCs.
+the chosen model) and every ground point; observations: every image point, corrected RPC
+projection of its ground point - measured (col, row), px (kind
+:func:`pushbroom.rpc.residuals.rpc_frame_point_kind`).
 
 Grodecki, J., Dial, G., 2003. Block adjustment of high-resolution satellite images described by
 rational polynomials. PE&RS 69(1), 59-68.
@@ -24,17 +23,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from frame.adjustment.covariance import cofactors
-from frame.adjustment.manifolds import Euclidean
-from frame.adjustment.normal_equations import Linearization, NormalEquationStructure
-from frame.adjustment.problem import ParameterSet, Problem, ResidualGroup
-from frame.adjustment.solver import SolverOptions, solve
+from frame.adjustment.solver import SolverOptions
+from frame.block import GroundPointTable, ImageObservationTable
+from frame.bundle import BundleOptions, solve_components
+from frame.components import assemble
 from frame.errors import InputError, NotSolvableError
 
-from .correction import correction_mask, corrected_rpc, image_frame
+from .correction import correction_mask, image_frame
 from .model import RPC
-from .residuals import GeodeticPoint, geodetic_prior_kind, metres_per_degree, rpc_image_point_kind
 
-__all__ = ["ImagePoints", "GroundControl", "RPCBlockResult", "adjust_rpc_block", "intersect"]
+__all__ = ["ImagePoints", "GroundControl", "RPCBlockResult", "adjust_rpc_block"]
 
 
 def _column(name, value, n=None, dtype=float):
@@ -148,52 +146,6 @@ class RPCBlockResult:
         return float(np.sqrt(np.mean(self.residuals_px**2)))
 
 
-def intersect(rpcs, point_index, image_index, col, row, n_points, start=None, iterations=10):
-    """Least-squares intersection of RPC rays, vectorised over points (Gauss-Newton in lon, lat, h).
-
-    Minimises sum |project_i(X_p) - (col, row)_i|^2 per point p over its observations i.  The
-    start is the localisation of each point's first observation at its RPC's height offset.
-    Returns (n_points, 3) lon, lat, h; points seen once keep their start, points whose start
-    cannot be localised are NaN.
-    """
-    rpcs = list(rpcs)
-    if start is None:
-        start = np.full((n_points, 3), np.nan)
-        first = np.unique(point_index, return_index=True)[1]
-        for k, rpc in enumerate(rpcs):
-            sel = first[image_index[first] == k]
-            if len(sel):
-                h = np.full(len(sel), rpc.height_off)
-                lon, lat, _ = rpc.localize(col[sel], row[sel], h)
-                start[point_index[sel]] = np.stack([lon, lat, h], 1)
-    x = np.array(start, dtype=float)
-    for _ in range(iterations):
-        normal = np.zeros((n_points, 3, 3))
-        rhs = np.zeros((n_points, 3))
-        for k, rpc in enumerate(rpcs):
-            sel = np.flatnonzero(image_index == k)
-            # Points whose start could not be localised stay NaN (the caller decides) instead of
-            # failing the whole batch.
-            sel = sel[np.all(np.isfinite(x[point_index[sel]]), axis=1)]
-            if len(sel) == 0:
-                continue
-            p = x[point_index[sel]]
-            c, r = rpc.project(p[:, 0], p[:, 1], p[:, 2])
-            jac = rpc.project_jacobian(p[:, 0], p[:, 1], p[:, 2])
-            # Unknowns in metres (east, north, up) for a well-scaled 3x3 system.
-            east, north = metres_per_degree(p[:, 1], p[:, 2])
-            jac = jac / np.stack([east, north, np.ones_like(east)], 1)[:, None, :]
-            v = np.stack([col[sel] - c, row[sel] - r], 1)
-            np.add.at(normal, point_index[sel], np.einsum("nki,nkj->nij", jac, jac))
-            np.add.at(rhs, point_index[sel], np.einsum("nki,nk->ni", jac, v))
-        ok = np.abs(np.linalg.det(normal)) > 1e-12 * np.maximum(np.einsum("pii->p", normal), 1e-300) ** 3
-        step = np.zeros_like(rhs)
-        step[ok] = np.linalg.solve(normal[ok], rhs[ok][..., None])[..., 0]
-        east, north = metres_per_degree(x[:, 1], x[:, 2])
-        x = x + np.stack([step[:, 0] / east, step[:, 1] / north, step[:, 2]], 1)
-    return x
-
-
 def _check_geometry(rpcs, observations, model):
     """Refuse images whose observations cannot determine the chosen correction model."""
     need = {"shift": 1, "shift_drift": 2, "affine": 3}[model]
@@ -260,7 +212,7 @@ def adjust_rpc_block(
         raise InputError(f"observations: expected ImagePoints, found {type(observations).__name__}")
     if control is not None and not isinstance(control, GroundControl):
         raise InputError(f"control: expected GroundControl or None, found {type(control).__name__}")
-    mask = correction_mask(model)
+    correction_mask(model)  # a known model name
     bad = (observations.image < 0) | (observations.image >= len(rpcs))
     if bad.any():
         raise InputError(
@@ -276,14 +228,10 @@ def adjust_rpc_block(
     point_ids, point_index = np.unique(observations.point, return_inverse=True)
     n_points = len(point_ids)
     positions = {p: i for i, p in enumerate(point_ids)}
-    start = intersect(rpcs, point_index, observations.image, observations.col, observations.row, n_points)
-    point_free = np.ones((n_points, 3), dtype=bool)
     unknown = [p for p in control.point if p not in positions]
     if unknown:
         raise InputError(f"control: points without image observations: {unknown[:5]}")
     control_rows = np.array([positions[p] for p in control.point], dtype=np.int64)
-    start[control_rows] = np.stack([control.lon, control.lat, control.h], 1)
-    point_free[control_rows] = control.sigma_m > 0
     # A point seen in one image only is not determined by its ray (its height is free) unless
     # it is a control point; refuse it by name rather than solve it into noise.
     point_image_pairs = np.unique(point_index * len(rpcs) + observations.image)
@@ -296,63 +244,39 @@ def adjust_rpc_block(
         raise NotSolvableError(
             f"{len(lonely)} tie point(s) are observed in one image only and are not control points: {names}"
         )
-    if not np.all(np.isfinite(start)):
-        raise NotSolvableError("some tie points cannot be localised in their first image")
+    from ..geodesy.crs import ComputationFrame
+    from ..satellite.adjustment import SatelliteImagesComponent
+    from ..satellite.block import SatelliteImages, SatelliteImageTable, SatelliteSensorSpec
 
-    problem = Problem()
-    corrections = problem.add_parameter_set(
-        ParameterSet(
-            "rpc_corrections", Euclidean(6), np.zeros((len(rpcs), 6)),
-            free=np.tile(mask, (len(rpcs), 1)), ids=list(range(len(rpcs))),
-        )  # fmt: skip
-    )
-    points = problem.add_parameter_set(
-        ParameterSet(
-            "ground_points", GeodeticPoint(), start, free=point_free, eliminate=eliminate_points, ids=list(point_ids)
-        )
-    )
-    rpc_vectors = np.stack([np.r_[r.as_vector(), image_frame(r)] for r in rpcs])
-    data = np.hstack([observations.col[:, None], observations.row[:, None], rpc_vectors[observations.image]])
-    problem.add_residual_group(
-        ResidualGroup(
-            "image_points", rpc_image_point_kind(), ["rpc_corrections", "ground_points"],
-            [observations.image, point_index], data, np.repeat(observations.sigma_px[:, None], 2, 1),
-        )  # fmt: skip
-    )
-    # Weighted control coordinates (sigma > 0) are observations; fixed ones (sigma 0) are held.
-    weighted = np.flatnonzero(np.any(control.sigma_m > 0, axis=1))
-    n_control_observations = 0
-    if len(weighted):
-        sigma = np.where(control.sigma_m[weighted] > 0, control.sigma_m[weighted], np.inf)
-        observed = np.stack([control.lon, control.lat, control.h], 1)[weighted]
-        problem.add_residual_group(
-            ResidualGroup(
-                "control_points", geodetic_prior_kind(), ["ground_points"], [control_rows[weighted]], observed, sigma
-            )
-        )
-        n_control_observations = int(np.sum(np.isfinite(sigma)))
-    redundancy = 2 * len(observations) + n_control_observations - int(corrections.free.sum() + points.free.sum())
-    if redundancy < 0:
-        raise NotSolvableError(f"too few observations: the redundancy would be {redundancy}")
-    structure = NormalEquationStructure(problem)
-    summary = solve(problem, options or SolverOptions(), structure)
-    lin = Linearization(structure)
-    residuals = lin.raw_residuals[0]
-    sigma0 = float(np.sqrt(2.0 * lin.cost() / redundancy)) if redundancy > 0 else float("nan")
-    q = cofactors(structure, lin)
-    q_corrections = q.reduced_block(structure.set_index["rpc_corrections"], np.arange(len(rpcs)))
-    scale = sigma0 if np.isfinite(sigma0) else 1.0
-    corrections_sigma = scale * np.sqrt(np.clip(np.einsum("nii->ni", q_corrections), 0, None))
-    values = problem.parameter_sets["rpc_corrections"].values
-    exported = [corrected_rpc(rpc, values[k], **export_options) for k, rpc in enumerate(rpcs)]
+    # The block: points in the east-north-up frame at the centre of the control points.
+    given = np.stack([control.lon, control.lat, control.h], 1)
+    frame = ComputationFrame.enu_at_centre("EPSG:4979", given)
+    image_ids = np.array([str(k) for k in range(len(rpcs))])
+    satellite = SatelliteImages(
+        {"rpc": SatelliteSensorSpec("rpc", "rpc", model)},
+        SatelliteImageTable(image_ids, np.array(["rpc"] * len(rpcs)), [None] * len(rpcs), rpcs),
+        ImageObservationTable(observations.point, image_ids[observations.image],
+                              np.stack([observations.col, observations.row], 1), observations.sigma_px))
+    component = SatelliteImagesComponent(satellite, frame, 1.0)
+    component.rpc_export_options = export_options
+    ground = GroundPointTable(control.point, frame.to_frame(given), control.sigma_m, np.array(["control"] * len(control)))
+    assembly = assemble(ground, [component], failure_note="the RPCs")
+    problem = assembly.problem
+    problem.parameter_sets["points"].eliminate = eliminate_points
+    bundle_options = BundleOptions(solver=options or SolverOptions())
+    structure, summary, _, redundancy, lin, sigma0, _ = solve_components(
+        problem, bundle_options, assembly.image_group_indices(), [component])
+    q = cofactors(structure, lin, bundle_options.solver.linear_solver)
+    part = component.results(problem, structure, q, sigma0, lin)
+    points = frame.from_frame(problem.parameter_sets["points"].values)
     return RPCBlockResult(
-        rpcs=[e[0] for e in exported],
-        corrections=values.copy(),
-        corrections_sigma=corrections_sigma,
-        export_error_px=np.array([e[1] for e in exported]),
-        point_ids=point_ids,
-        points=problem.parameter_sets["ground_points"].values.copy(),
-        residuals_px=residuals,
+        rpcs=[image.rpc for image in part.images],
+        corrections=np.array([image.values for image in part.images]),
+        corrections_sigma=np.array([image.sigma for image in part.images]),
+        export_error_px=np.array([image.rpc_error_px for image in part.images]),
+        point_ids=np.asarray(assembly.points.ids, dtype=str),
+        points=points,
+        residuals_px=part.residuals_px,
         sigma0=sigma0,
         redundancy=int(redundancy),
         converged=summary.converged,

@@ -6,8 +6,8 @@ known and whose image coordinates were measured:
 
     minimise  sum_i |(col, row)_i - corrected_rpc(lon_i, lat_i, h_i)|^2 / sigma_i^2,
 
-through the shared adjustment core (CasADi residual kind ``rpc_image_point``; the ground
-coordinates held fixed).  The result is exported as a plain RPC00B
+through the shared adjustment core, as a block of one RPC image whose points are all fixed
+control points (:func:`pushbroom.rpc.block.adjust_rpc_block`, the satellite images of a block).  The result is exported as a plain RPC00B
 (:func:`pushbroom.rpc.correction.corrected_rpc`) so that GDAL and rasterio use the refined model.
 
 Grodecki & Dial 2003 (PE&RS 69(1)); Fraser & Hanley 2003 (PE&RS 69(1)), 2005 (PE&RS 71(8)).

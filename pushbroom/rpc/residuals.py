@@ -1,11 +1,11 @@
 """RPC observation equations as residual kinds of the adjustment core (CasADi).
 
-Unknowns of an RPC adjustment:
+The projection of an RPC as CasADi SX (:func:`rpc_projection_sx`, with its generated Jacobian
+:func:`projection_jacobian`), and the observation of an RPC image point in a block
+(:func:`rpc_frame_point_kind`) with its unknowns:
 
-- a ground point, stored as (lon deg, lat deg, h m) and updated by metric increments
-  (east, north, up) in metres (:class:`GeodeticPoint`), so that the normal equations of a
-  point are in m and px whatever its latitude;
-- an image-space correction of an RPC (Grodecki & Dial 2003; Fraser & Hanley 2003), six numbers
+- the ground point p in the block's east-north-up computation frame (m);
+- an image-space correction of the RPC (Grodecki & Dial 2003; Fraser & Hanley 2003), six numbers
   ``(a0, a1, a2, b0, b1, b2)`` in pixels:
 
       col = col_rpc + a0 + a1 c + a2 r,     row = row_rpc + b0 + b1 c + b2 r,
@@ -18,8 +18,8 @@ Unknowns of an RPC adjustment:
 
 Residual of an image point (px): r = (col, row)_predicted - (col, row)_measured.  The data of
 each observation are the measured (col, row), the 90 numbers of its RPC
-(:meth:`pushbroom.rpc.RPC.as_vector`) and its image frame (col_centre, col_half, row_centre,
-row_half): one compiled function serves every image.
+(:meth:`pushbroom.rpc.RPC.as_vector`), its image frame (col_centre, col_half, row_centre,
+row_half) and the computation frame: one compiled function serves every image.
 """
 
 from __future__ import annotations
@@ -29,59 +29,22 @@ import numpy as np
 
 from frame.adjustment.codegen import generated_function
 from frame.adjustment.data_layout import DataLayout
-from frame.adjustment.manifolds import Euclidean, Manifold
+from frame.adjustment.manifolds import Euclidean
 from frame.adjustment.problem import ResidualKind, residual_kind
 from frame.rotation import rotation_from_elements_sx
 
 from .model import polynomial
 
 __all__ = [
-    "GeodeticPoint",
     "rpc_projection_sx",
     "projection_jacobian",
-    "rpc_image_point_kind",
+    "corrected_projection_sx",
     "RPC_FRAME_POINT_DATA",
     "rpc_frame_point_kind",
-    "geodetic_prior_kind",
-    "correction_prior_kind",
-    "metres_per_degree",
     "N_CORRECTION",
 ]
 
 N_CORRECTION = 6
-_A = 6378137.0
-_E2 = 6.69437999014e-3  # WGS 84 first eccentricity squared
-
-
-def metres_per_degree(lat_deg, h_m, module=np):
-    """(east, north) metres per degree of longitude and latitude on WGS 84 at (lat, h).
-
-    east = (N + h) cos(lat) pi/180, north = (M + h) pi/180 with the prime-vertical radius
-    N = a / sqrt(1 - e^2 sin^2 lat) and the meridian radius M = a (1 - e^2) / (1 - e^2 sin^2 lat)^1.5.
-    ``module`` is numpy or casadi.
-    """
-    lat = lat_deg * np.pi / 180.0
-    w = 1.0 - _E2 * module.sin(lat) ** 2
-    prime = _A / module.sqrt(w)
-    meridian = _A * (1.0 - _E2) / (w * module.sqrt(w))
-    return (prime + h_m) * module.cos(lat) * np.pi / 180.0, (meridian + h_m) * np.pi / 180.0
-
-
-class GeodeticPoint(Manifold):
-    """Ground point: ambient (lon deg, lat deg, h m), tangent (east, north, up) metres."""
-
-    ambient_dim = 3
-    tangent_dim = 3
-
-    def plus_sx(self, x, d):
-        east, north = metres_per_degree(x[1], x[2], ca)
-        return ca.vertcat(x[0] + d[0] / east, x[1] + d[1] / north, x[2] + d[2])
-
-    def plus(self, x, d):
-        east, north = metres_per_degree(x[:, 1], x[:, 2])
-        return np.stack([x[:, 0] + d[:, 0] / east, x[:, 1] + d[:, 1] / north, x[:, 2] + d[:, 2]], axis=1)
-
-
 def rpc_projection_sx(rpc, lon, lat, h):
     """(col, row, c, r) as SX: image coordinates and normalised image coordinates.
 
@@ -130,18 +93,6 @@ def corrected_projection_sx(correction, rpc, frame, point):
     return ca.vertcat(col + a0 + a1 * c + a2 * r, row + b0 + b1 * c + b2 * r)
 
 
-def rpc_image_point_kind() -> ResidualKind:
-    """Kind ``rpc_image_point``: inputs (correction 6, ground point), data (col, row, rpc 90, frame 4)."""
-
-    def residual(blocks, data):
-        return corrected_projection_sx(blocks[0], data[2:92], data[92:96], blocks[1]) - data[0:2]
-
-    return residual_kind(
-        ("rpc_image_point", 2),
-        lambda: ResidualKind("rpc_image_point", [Euclidean(N_CORRECTION), GeodeticPoint()], 96, residual),
-    )
-
-
 #: Data of one observation of :func:`rpc_frame_point_kind` (the rotation row-major).
 RPC_FRAME_POINT_DATA = DataLayout([
     ("observed", 2),             # measured (col, row), px
@@ -173,22 +124,3 @@ def rpc_frame_point_kind() -> ResidualKind:
 
     return residual_kind(("rpc_frame_point",), lambda: ResidualKind(
         "rpc_frame_point", [Euclidean(N_CORRECTION), Euclidean(3)], RPC_FRAME_POINT_DATA.size, residual))
-
-
-def geodetic_prior_kind() -> ResidualKind:
-    """Kind ``rpc_ground_prior``: metric offset (east, north, up) in m of a point from (lon, lat, h)."""
-
-    def residual(blocks, data):
-        point = blocks[0]
-        east, north = metres_per_degree(data[1], data[2], ca)
-        return ca.vertcat((point[0] - data[0]) * east, (point[1] - data[1]) * north, point[2] - data[2])
-
-    return residual_kind(("rpc_ground_prior",), lambda: ResidualKind("rpc_ground_prior", [GeodeticPoint()], 3, residual))
-
-
-def correction_prior_kind() -> ResidualKind:
-    """Kind ``rpc_correction_prior``: r = correction - data (px), to weight or hold corrections."""
-    return residual_kind(
-        ("rpc_correction_prior",),
-        lambda: ResidualKind("rpc_correction_prior", [Euclidean(N_CORRECTION)], N_CORRECTION, lambda b, d: b[0] - d),
-    )

@@ -125,6 +125,8 @@ class SatelliteImagesComponent(ImageComponent):
             raise InputError(f"satellite images: expected a block whose points are on the Earth (an east-north-up or "
                              f"ECEF computation frame of a real crs), found computation frame {kind!r}")
         self.frame = computation_frame
+        #: fit options of RPC00B exports that are not exact (:func:`pushbroom.rpc.correction.corrected_rpc`)
+        self.rpc_export_options = {}
         self.rotation = np.asarray(computation_frame.frame_from_ecef, dtype=float)  # R_fe
         self.origin = np.asarray(computation_frame.origin_ecef_m, dtype=float)      # o
         self.images = []
@@ -225,14 +227,12 @@ class SatelliteImagesComponent(ImageComponent):
             return origin, direction, np.linalg.norm(step[0] - step[1], axis=1)
         rpc = image.model
         h = rpc.height_off + np.array([0.5, -0.5]) * abs(rpc.height_scale)
+        # A pixel the RPC cannot localise (a fitted RPC with a pole nearby) has no ray: nan, and the
+        # intersection leaves it out (its point then needs other rays, or control coordinates).
         ends = []
         for height in h:
             lon, lat, ok = rpc.localize(col, row, np.full(col.shape, height))
-            if not np.all(ok):
-                i = int(np.flatnonzero(~ok)[0])
-                raise NotSolvableError(f"satellite image {image.id!r}: its RPC cannot localize the image point of "
-                                       f"{str(point_ids[i])!r} at ({col[i]:g}, {row[i]:g}) at h = {height:g} m")
-            ends.append(ecef_from_geodetic(lon, lat, np.full(col.shape, height)))
+            ends.append(np.where(ok[:, None], ecef_from_geodetic(lon, lat, np.full(col.shape, height)), np.nan))
         lon, lat, ok = rpc.localize(col + 1.0, row, np.full(col.shape, h[1]))
         ground_step = np.where(ok, np.linalg.norm(ecef_from_geodetic(lon, lat, np.full(col.shape, h[1])) - ends[1], axis=1),
                                np.nan)
@@ -427,7 +427,7 @@ class SatelliteImagesComponent(ImageComponent):
             sigma = s0 * np.sqrt(np.maximum(np.diag(block), 0.0))
         sigma = np.where(pset.free[image.node], sigma, 0.0)
         if image.kind == "rpc":
-            refined, fit_error = corrected_rpc(image.model, values)
+            refined, fit_error = corrected_rpc(image.model, values, **self.rpc_export_options)
             return SatelliteImageResult(image.id, image.sensor_id, image.kind, image.correction, RPC_CORRECTION_NAMES,
                                         values, sigma, pset.free[image.node].copy(), refined, refined, fit_error)
         from ..georef.adapters import SatelliteSensor

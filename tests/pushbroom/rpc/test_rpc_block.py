@@ -1,4 +1,5 @@
-"""RPC block adjustment of a Pleiades stereo pair with tie and control points, and its residual kind."""
+"""RPC block adjustment of a Pleiades stereo pair with tie and control points (its residual kind:
+tests/pushbroom/satellite/test_adjustment.py)."""
 
 import numpy as np
 import pytest
@@ -6,8 +7,8 @@ import pytest
 from frame.errors import NotSolvableError
 from pushbroom.rpc import RPC
 from pushbroom.rpc.block import GroundControl, ImagePoints, adjust_rpc_block
-from pushbroom.rpc.correction import apply_correction, image_frame, image_ground_bounds
-from pushbroom.rpc.residuals import GeodeticPoint, metres_per_degree, rpc_image_point_kind
+from pushbroom.rpc.correction import apply_correction, image_ground_bounds
+from pushbroom.rpc.intersection import metres_per_degree
 
 TRUE = [np.array([2.5, 0.4, -0.3, -1.2, 0.2, 0.5]), np.array([-1.5, -0.2, 0.6, 3.0, 0.3, -0.4])]
 
@@ -83,31 +84,3 @@ def test_datum_defect_and_undetermined_points_are_refused(rpc_data):
     )  # fmt: skip
     with pytest.raises(NotSolvableError, match="lonely"):
         adjust_rpc_block(rpcs, once, control, model="shift")
-
-
-def test_residual_kind_against_numpy_and_finite_differences(rpc_data):
-    rpc = RPC.from_file(rpc_data / "rpc_PLEIADES.xml")
-    kind = rpc_image_point_kind()
-    rng = np.random.default_rng(0)
-    n = 8
-    bounds = image_ground_bounds(rpc)
-    point = np.stack([rng.uniform(bounds[0], bounds[1], n), rng.uniform(bounds[2], bounds[3], n), rng.uniform(0, 150, n)], 1)
-    correction = np.tile(TRUE[0], (n, 1))
-    measured = rng.uniform(0, 1000, (n, 2))
-    data = np.hstack([measured, np.tile(np.r_[rpc.as_vector(), image_frame(rpc)], (n, 1))])
-    residual, (j_correction, j_point) = kind.evaluate([correction, point], data)
-    expected = np.stack(apply_correction(rpc, TRUE[0], *point.T), 1) - measured
-    np.testing.assert_allclose(residual, expected, atol=1e-7)
-    manifold = GeodeticPoint()
-    for k in range(3):
-        step = np.zeros((n, 3))
-        step[:, k] = 1e-3  # metres
-        plus = np.stack(apply_correction(rpc, TRUE[0], *manifold.plus(point, step).T), 1)
-        minus = np.stack(apply_correction(rpc, TRUE[0], *manifold.plus(point, -step).T), 1)
-        np.testing.assert_allclose(j_point[:, :, k], (plus - minus) / 2e-3, rtol=1e-5, atol=1e-7)
-    for k in range(6):
-        step = np.zeros(6)
-        step[k] = 1e-3
-        plus = np.stack(apply_correction(rpc, TRUE[0] + step, *point.T), 1)
-        minus = np.stack(apply_correction(rpc, TRUE[0] - step, *point.T), 1)
-        np.testing.assert_allclose(j_correction[:, :, k], (plus - minus) / 2e-3, rtol=1e-6, atol=1e-9)

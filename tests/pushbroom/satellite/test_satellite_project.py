@@ -58,7 +58,7 @@ def test_satellite_images_alone_are_a_frame_block_with_a_satellite_part(project)
     assert isinstance(sat, SatelliteImages)
     assert sat.sensors == {
         "pleiades": SatelliteSensorSpec("pleiades", "rpc", "affine"),
-        "spot": SatelliteSensorSpec("spot", "satellite", "attitude", aberration=True, refraction=False)}
+        "spot": SatelliteSensorSpec("spot", "satellite", "attitude", refraction=False)}
     assert list(sat.images.ids) == ["a", "b", "c"] and len(sat.images) == 3
     assert list(sat.images.sensor_ids) == ["pleiades", "pleiades", "spot"]
     assert sat.images.model_paths == [(project / "models" / n).resolve() for n in ("a.json", "b.RPB", "c.xml")]
