@@ -42,7 +42,8 @@ from .adjustment.statistics import difference_table
 from .block import FrameBlock
 from .bundle_residuals import frame_collinearity_ap_kind, frame_collinearity_kind
 from .camera import FrameCamera
-from .components import IntersectionRays, ImageComponent, assemble, positions_of, refuse_without_observations, sigma_parts
+from .components import (DatumAnchors, IntersectionRays, ImageComponent, assemble, check_block_datum, positions_of,
+                         refuse_without_observations, sigma_parts)
 from .errors import InputError, NotSolvableError
 from .rotation import opk_from_rotation, rotation_from_rotvec
 from .self_calibration.analysis import self_calibration_analysis
@@ -50,7 +51,7 @@ from .systematic_errors import earth_curvature_correction, refraction_correction
 
 __all__ = ["BundleOptions", "FrameBundle", "FrameImages", "BundleResult", "build_bundle", "adjust_block", "check_datum",
            "data_snooping", "sigma_parts", "refuse_without_observations", "redundancy_of", "opk_covariance",
-           "solve_and_snoop", "solve_components", "check_control_datum", "NEAR_FIXED_ANGLE_RAD"]
+           "solve_and_snoop", "solve_components", "NEAR_FIXED_ANGLE_RAD"]
 
 #: Sigma used where an attitude angle is fixed (0) but the other angles are not: a rotation
 #: vector increment cannot hold a single Euler angle, so such an angle is a very tight observation.
@@ -265,6 +266,43 @@ class FrameImages(ImageComponent):
                 labels={"camera": [camera_ids[i] for i in observed_ap]}))
 
 
+    def datum_anchors(self, problem):
+        return DatumAnchors.of_set(problem, "eo", "eo_observations", "images with GNSS positions")
+
+    def check_datum(self, problem, control, own, others):
+        """The datum of frame images: 7 parameters of a similarity.
+
+        Anchors are control points whose X and Y (planimetric anchors) or Z (height anchors) are
+        observed or fixed, and perspective centres whose GNSS position is (of these images and of
+        the block's other images).  The datum needs at least two planimetric anchors
+        (translation, rotation about Z and scale) and three height anchors not on one line (Z
+        translation and the two tilts).
+        """
+        every = [control, own] + list(others)
+        plan = np.vstack([a.plan for a in every])
+        height = np.vstack([a.height for a in every])
+        problems = []
+        if len(plan) < 2 or np.ptp(plan, axis=0).max() <= 0:
+            problems.append(f"at least 2 distinct planimetric anchors (found {len(plan)})")
+        spread = 0.0
+        if len(height) >= 3:
+            centred = height - height.mean(axis=0)
+            singular = np.linalg.svd(centred, compute_uv=False)
+            spread = singular[-1] / max(singular[0], 1e-300)
+        if len(height) < 3 or spread < 1e-3:
+            problems.append(f"at least 3 height anchors not on one line (found {len(height)})")
+        if problems:
+            extra = "".join(f", {len(a.plan)} {a.source} (X,Y), {len(a.height)} with Z" for a in others)
+            raise NotSolvableError(
+                "the datum of the block is not fixed: it needs "
+                + " and ".join(problems)
+                + f"; the block has {len(control.plan)} control points with observed X,Y, {len(control.height)} with "
+                f"observed Z, and {len(own.plan)} images with GNSS positions (X,Y), {len(own.height)} with Z{extra}. "
+                "Add control points (role = control with sigmas) or GNSS/IMU observations of the exterior orientation "
+                "(sigma columns in images.csv)."
+            )
+
+
 def build_bundle(block: FrameBlock, extra_components=()) -> FrameBundle:
     """Parameter sets and residual groups of a frame block (approximate values included).
 
@@ -329,61 +367,9 @@ def _known_corrections(block, camera_ids, cameras, obs_camera, obs_image, xy_mm)
     return out, applied
 
 
-def check_datum(bundle: FrameBundle) -> None:
-    """Refuse a block whose observations cannot fix the datum (7 parameters of a similarity).
-
-    Anchors are known positions in object space: control points whose X and Y (planimetric
-    anchors) or Z (height anchors) are observed or fixed, and perspective centres whose GNSS
-    position is.  The datum needs at least two planimetric anchors (translation, rotation about
-    Z and scale) and three height anchors not on one line (Z translation and the two tilts).
-
-    Raises
-    ------
-    NotSolvableError
-        Naming how many anchors of each kind the block has and what is missing.
-    """
-    problem = bundle.problem
-    points = problem.parameter_sets["points"]
-    eo = problem.parameter_sets["eo"]
-
-    def anchored(set_name, group_name, columns):
-        pset = problem.parameter_sets[set_name]
-        fixed = ~pset.free[:, columns]
-        known = np.all(fixed, axis=1)
-        try:
-            group = problem.group(group_name)
-            weighted = np.zeros((len(pset), len(columns)), dtype=bool)
-            weighted[group.indices[0]] = np.isfinite(group.sigma[:, columns])
-            known |= np.all(weighted | fixed, axis=1)
-        except KeyError:
-            pass
-        return known
-
-    xy_points = anchored("points", "control_points", [0, 1])
-    z_points = anchored("points", "control_points", [2])
-    xy_images = anchored("eo", "eo_observations", [0, 1])
-    z_images = anchored("eo", "eo_observations", [2])
-    xy_locations = np.vstack([points.values[xy_points, :2], eo.values[xy_images, :2]])
-    z_locations = np.vstack([points.values[z_points, :2], eo.values[z_images, :2]])
-    problems = []
-    if len(xy_locations) < 2 or np.ptp(xy_locations, axis=0).max() <= 0:
-        problems.append(f"at least 2 distinct planimetric anchors (found {len(xy_locations)})")
-    spread = 0.0
-    if len(z_locations) >= 3:
-        centred = z_locations - z_locations.mean(axis=0)
-        singular = np.linalg.svd(centred, compute_uv=False)
-        spread = singular[-1] / max(singular[0], 1e-300)
-    if len(z_locations) < 3 or spread < 1e-3:
-        problems.append(f"at least 3 height anchors not on one line (found {len(z_locations)})")
-    if problems:
-        raise NotSolvableError(
-            "the datum of the block is not fixed: it needs "
-            + " and ".join(problems)
-            + f"; the block has {int(xy_points.sum())} control points with observed X,Y, {int(z_points.sum())} with "
-            f"observed Z, and {int(xy_images.sum())} images with GNSS positions (X,Y), {int(z_images.sum())} with Z. "
-            "Add control points (role = control with sigmas) or GNSS/IMU observations of the exterior orientation "
-            "(sigma columns in images.csv)."
-        )
+def check_datum(bundle) -> None:
+    """Refuse a block whose observations cannot fix its datum (:func:`frame.components.check_block_datum`)."""
+    check_block_datum(bundle.assembly)
 
 
 @dataclass
@@ -611,10 +597,7 @@ def adjust_block(block: FrameBlock, options: BundleOptions | None = None, bundle
     problem = bundle.problem
     components = bundle.assembly.components
     has_frame = "eo" in problem.parameter_sets
-    if has_frame:
-        check_datum(bundle)
-    else:
-        check_control_datum(problem, "a block of satellite images")
+    check_block_datum(bundle.assembly)
     image_groups = bundle.assembly.image_group_indices()
     structure, summary, blunders, redundancy, lin, sigma0, dropped = solve_components(
         problem, options, image_groups, components)
@@ -723,29 +706,6 @@ def _no_frame_results() -> dict:
     return {"position": np.zeros((0, 3)), "opk": np.zeros((0, 3)), "eo_sigma": np.zeros((0, 6)),
             "interior": np.zeros((0, 3)), "interior_sigma": np.zeros((0, 3)), "residuals_px": np.zeros((0, 2)),
             "active": np.zeros(0, dtype=bool), "w": None, "r": None, "weights": lambda summary: None}
-
-
-def check_control_datum(problem: Problem, what: str) -> None:
-    """Refuse a block whose datum only control points can fix when it has none in plan or in height.
-
-    For images whose models carry their own position (satellites) the corrections of every image
-    and a common shift of the ground are one defect; at least one control point with observed (or
-    fixed) X and Y and one with Z are needed.  Weaker geometries (one control point for attitude
-    corrections of a single image) are left to the rank check of the normal equations.
-    """
-    points = problem.parameter_sets["points"]
-    known = ~points.free
-    try:
-        group = problem.group("control_points")
-        rows = np.flatnonzero(group.active)
-        np.logical_or.at(known, group.indices[0][rows], np.isfinite(group.sigma[rows]))
-    except KeyError:
-        pass
-    plan, height = int(np.sum(np.all(known[:, :2], axis=1))), int(np.sum(known[:, 2]))
-    if plan < 1 or height < 1:
-        raise NotSolvableError(
-            f"the datum of the block is not fixed: {what} needs at least one control point with X and Y and one "
-            f"with Z (role = control with sigmas in ground_points.csv); found {plan} with X and Y, {height} with Z")
 
 
 _EO_LABELS = ("X_c", "Y_c", "Z_c", "rot_x", "rot_y", "rot_z")

@@ -10,8 +10,10 @@ A block's least-squares problem is assembled from
 - image components (:class:`ImageComponent`): frame images (:class:`frame.bundle.FrameImages`:
   exterior orientation, GNSS/IMU, interior orientation, self-calibration), pushbroom strips
   (:mod:`pushbroom.linescan.bundle`), satellite images (:mod:`pushbroom.satellite.adjustment`).
-  Each declares its parameter sets, its observation groups and, for the approximate points, the
-  rays of its observations.
+  Each declares its parameter sets, its observation groups, for the approximate points the rays
+  of its observations, and what it contributes to the datum and needs of it
+  (:meth:`ImageComponent.datum_anchors`, :meth:`ImageComponent.check_datum`,
+  :func:`check_block_datum`).
 
 :func:`assemble` wires them: the points every component observes, the kept observations, the
 components' parameter sets, the approximate points (given control coordinates, else the
@@ -32,7 +34,7 @@ from .errors import InputError, NotSolvableError
 from .intersection import intersect_points
 
 __all__ = ["sigma_parts", "positions_of", "refuse_without_observations", "IntersectionRays", "ImageComponent",
-           "BlockPoints", "Assembly", "assemble", "rays_as_focal_planes"]
+           "DatumAnchors", "check_block_datum", "BlockPoints", "Assembly", "assemble", "rays_as_focal_planes"]
 
 
 def sigma_parts(sigma: np.ndarray):
@@ -167,6 +169,15 @@ class ImageComponent:
     def add_constraints(self, problem: Problem) -> None:
         """The component's other groups (GNSS/IMU, weighted parameters), after the control points."""
 
+    def datum_anchors(self, problem: Problem) -> "DatumAnchors | None":
+        """The anchors of the datum the component's own observations give (GNSS positions), or None."""
+        return None
+
+    def check_datum(self, problem: Problem, control: "DatumAnchors", own: "DatumAnchors | None",
+                    others: list) -> None:
+        """Refuse (NotSolvableError) when the datum these images need is not fixed by the control
+        points ``control``, the component's ``own`` anchors and the ``others`` of the block."""
+
     def refresh(self, problem: Problem) -> bool:
         """Re-evaluate data that depend on the adjusted values (weights, small corrections).
 
@@ -181,6 +192,62 @@ class ImageComponent:
         ``q`` the cofactors (None without covariances), ``sigma0`` the block's.
         """
         return None
+
+
+@dataclass
+class DatumAnchors:
+    """Known positions in object space that a block's datum can rest on.
+
+    ``plan`` (n, 2) and ``height`` (m, 2): the horizontal locations of anchors of X and Y and of
+    Z (control coordinates observed or fixed, GNSS positions); ``full``: how many anchor all
+    three at one place (control points with X, Y and Z); ``source`` names them for messages.
+    """
+
+    plan: np.ndarray
+    height: np.ndarray
+    full: int = 0
+    source: str = ""
+
+    @property
+    def empty(self) -> bool:
+        return len(self.plan) == 0 and len(self.height) == 0
+
+    @classmethod
+    def of_set(cls, problem: Problem, set_name: str, group_name: str, source: str) -> "DatumAnchors":
+        """Anchors of a parameter set whose first three coordinates are a position: the blocks
+        whose X, Y (Z) are fixed, or observed by an active row of ``group_name`` (a group reading
+        that set alone)."""
+        pset = problem.parameter_sets[set_name]
+        known = ~pset.free[:, :3]
+        try:
+            group = problem.group(group_name)
+            rows = np.flatnonzero(group.active)
+            np.logical_or.at(known, group.indices[0][rows], np.isfinite(group.sigma[rows, :3]))
+        except KeyError:
+            pass
+        plan, height = np.all(known[:, :2], axis=1), known[:, 2]
+        xy = pset.values[:, :2]
+        return cls(xy[plan], xy[height], int(np.sum(plan & height)), source)
+
+
+def check_block_datum(assembly: "Assembly") -> None:
+    """Ask every component whether the block's datum is fixed (:meth:`ImageComponent.check_datum`).
+
+    Each component gets the control points' anchors and those of the other components (GNSS
+    positions of frame images, trajectories of strips): a datum fixed by any of them is fixed
+    for all.
+
+    Raises
+    ------
+    NotSolvableError
+        From the first component whose observations leave the datum free, saying what is missing.
+    """
+    problem = assembly.problem
+    control = DatumAnchors.of_set(problem, "points", "control_points", "control points")
+    anchors = [c.datum_anchors(problem) for c in assembly.components]
+    for k, component in enumerate(assembly.components):
+        others = [a for j, a in enumerate(anchors) if j != k and a is not None and not a.empty]
+        component.check_datum(problem, control, anchors[k], others)
 
 
 @dataclass

@@ -42,7 +42,8 @@ from frame.adjustment.problem import ParameterSet, Problem, ResidualGroup
 from frame.adjustment.reliability import redundancy_numbers, w_statistics
 from frame.adjustment.statistics import difference_table
 from frame.bundle import BundleOptions, FrameImages, opk_covariance, solve_components
-from frame.components import ImageComponent, IntersectionRays, assemble, positions_of, sigma_parts
+from frame.components import (DatumAnchors, ImageComponent, IntersectionRays, assemble, check_block_datum,
+                              positions_of, sigma_parts)
 from frame.errors import InputError, NotSolvableError
 from frame.rotation import opk_from_rotation
 from frame.self_calibration.analysis import self_calibration_analysis
@@ -254,6 +255,33 @@ class LineImages(ImageComponent):
         return True
 
 
+    def frees_positions(self, problem) -> bool:
+        """True when the trajectory model estimates a position correction per strip, so that the
+        GNSS positions no longer anchor the block: ``gnss_imu`` with ``position_degree >= 0``,
+        ``polynomial`` without weighted samples (orientation fixes are weighted: they anchor)."""
+        model = self.model
+        return (isinstance(model, GnssImuTrajectory) and model.position_degree >= 0) or (
+            isinstance(model, PolynomialTrajectory) and not any(g.name == "trajectory_samples"
+                                                                for g in problem.residual_groups))
+
+    def datum_anchors(self, problem):
+        if self.frees_positions(problem):
+            return None
+        positions = np.vstack([s.positions_m for s in self.block.strips])
+        return DatumAnchors(positions[:, :2], positions[:, :2], len(positions), "GNSS trajectory samples")
+
+    def check_datum(self, problem, control, own, others):
+        """Strips whose model frees the GNSS positions need 3 control points with X, Y and Z,
+        unless other images of the block (GNSS positions of frame images) anchor it: a defect the
+        first, undamped iteration would find too, but not this clearly."""
+        if own is not None or others or control.full >= 3:
+            return
+        raise NotSolvableError(
+            f"the datum of the block is not fixed: the trajectory model {self.model.key[0]!r} estimates a position "
+            f"correction per strip, so at least 3 control points with X, Y and Z are needed (found {control.full}); "
+            "add control points or set position_degree = -1 in [trajectory] (direct georeferencing)")
+
+
 def build_linescan_bundle(block, extra_components=()) -> LinescanBundle:
     """Parameter sets and residual groups of a pushbroom (and frame) block, with starting values.
 
@@ -339,35 +367,6 @@ def check_calibration_datum(bundle: LinescanBundle) -> None:
                 "the focal length is exactly a change of those (dx = x_line df / f, scale = df / f), so the normal "
                 "equations are singular: fix or weight dx and scale of at least one line (e.g. the nadir line), "
                 "or the focal length")
-
-
-def check_linescan_datum(bundle: LinescanBundle) -> None:
-    """Refuse blocks whose trajectory model leaves the datum to control points that are not there.
-
-    The GNSS positions anchor the datum unless the model frees them: ``gnss_imu`` with a position
-    correction (position_degree >= 0) and ``polynomial`` without weighted samples then need at least
-    3 control points with observed X, Y and Z (a defect the first, undamped iteration would find
-    too, but not this clearly).  Orientation fixes are weighted, so they always anchor.
-    """
-    model = bundle.model
-    problem = bundle.problem
-    frees_positions = (isinstance(model, GnssImuTrajectory) and model.position_degree >= 0) or (
-        isinstance(model, PolynomialTrajectory) and not any(g.name == "trajectory_samples" for g in problem.residual_groups))
-    frame_anchor = any(g.name == "eo_observations" for g in problem.residual_groups)
-    if not frees_positions or frame_anchor:
-        return
-    try:
-        group = problem.group("control_points")
-        full = int(np.sum(np.all(np.isfinite(group.sigma), axis=1)))
-    except KeyError:
-        full = 0
-    points = problem.parameter_sets["points"]
-    full += int(np.sum(np.all(~points.free, axis=1)))
-    if full < 3:
-        raise NotSolvableError(
-            f"the datum of the block is not fixed: the trajectory model {model.key[0]!r} estimates a position "
-            f"correction per strip, so at least 3 control points with X, Y and Z are needed (found {full}); add "
-            "control points or set position_degree = -1 in [trajectory] (direct georeferencing)")
 
 
 @dataclass
@@ -479,7 +478,7 @@ def adjust_linescan_block(block, options: BundleOptions | None = None, bundle: L
         from ..satellite.adjustment import satellite_components
 
         bundle = build_linescan_bundle(block, satellite_components(block))
-    check_linescan_datum(bundle)
+    check_block_datum(bundle.assembly)
     check_calibration_datum(bundle)
     problem = bundle.problem
     model = bundle.model

@@ -270,6 +270,22 @@ class SatelliteImagesComponent(ImageComponent):
                 name, kind, [set_name, "points"], [nodes, self.point_index[rows]], data, sigma,
                 labels={k: v[rows] for k, v in labels.items()}, robust=True))
 
+    def check_datum(self, problem, control, own, others):
+        """Satellite images need control points when nothing else places the block.
+
+        Their orbits give the block its scale and orientation, but the corrections of every
+        image and a common shift of the ground are one defect: without GNSS positions of other
+        images, at least one control point with X and Y and one with Z.  Weaker geometries (one
+        control point for the attitude of a single image) are left to the rank check of the
+        normal equations.
+        """
+        if others or (len(control.plan) >= 1 and len(control.height) >= 1):
+            return
+        raise NotSolvableError(
+            f"the datum of the block is not fixed: satellite images need at least one control point with X and Y "
+            f"and one with Z (role = control with sigmas in ground_points.csv); found {len(control.plan)} with X and "
+            f"Y, {len(control.height)} with Z")
+
     # -- data of the observations ---------------------------------------------------------------
     def _rpc_data(self, rows):
         obs = self.kept[rows]
