@@ -19,11 +19,10 @@ import numpy as np
 from frame.adjustment.data_layout import DataLayout
 from frame.adjustment.manifolds import Euclidean
 from frame.adjustment.problem import ParameterSet
-from frame.rotation import rotation_matrix
 
 from .symbolic import opk_rotation_sx
 
-__all__ = ["BORESIGHT_SET", "BASE_POSE", "base_pose_data", "add_boresight_set", "compose_sx", "compose"]
+__all__ = ["BORESIGHT_SET", "BASE_POSE", "base_pose_data", "add_boresight_set", "compose_sx"]
 
 BORESIGHT_SET = "boresight"
 
@@ -31,10 +30,15 @@ BORESIGHT_SET = "boresight"
 BASE_POSE = DataLayout([("position", 3), ("rotation", 9)])
 
 
-def base_pose_data(strips, strip_index, t) -> np.ndarray:
-    """Interpolated samples (n, :data:`BASE_POSE`.size) at times t of strips ``strip_index``."""
+def base_pose_data(strips, strip_index, t, base=None) -> np.ndarray:
+    """Interpolated samples (n, :data:`BASE_POSE`.size) at times t of strips ``strip_index``.
+
+    ``base``: (positions (n, 3), rotations (n, 3, 3)) already interpolated at t (one strip).
+    """
     strip_index = np.asarray(strip_index, dtype=np.int64)
     t = np.asarray(t, dtype=float)
+    if base is not None and base[0] is not None:
+        return BASE_POSE.pack(len(t), position=base[0], rotation=np.asarray(base[1]).reshape(-1, 9))
     position, rotation = np.empty((len(t), 3)), np.empty((len(t), 3, 3))
     for s in np.unique(strip_index):  # loop over strips (few), vectorised inside
         sel = strip_index == s
@@ -55,13 +59,3 @@ def compose_sx(base, position_correction, attitude_correction, boresight):
     rotation = opk_rotation_sx(boresight[0], boresight[1], boresight[2]) @ base_rotation @ opk_rotation_sx(
         attitude_correction[0], attitude_correction[1], attitude_correction[2])
     return base.position + position_correction, rotation
-
-
-def compose(base_position, base_rotation, position_correction, attitude_correction, boresight):
-    """Numeric form of :func:`compose_sx` for n times: arrays (n, 3), (n, 3, 3), (n, 3), (n, 3), (3,)."""
-    bore = rotation_matrix(*np.asarray(boresight, dtype=float))
-    rotation = np.matmul(bore, base_rotation)
-    if np.any(attitude_correction):  # skipped for models without attitude correction (the common case)
-        correction = rotation_matrix(attitude_correction[:, 0], attitude_correction[:, 1], attitude_correction[:, 2])
-        rotation = rotation @ correction
-    return base_position + position_correction, rotation
