@@ -34,7 +34,7 @@ from .corrections import (SPEED_OF_LIGHT_M_S, Corrections, refraction_column_m, 
                           true_from_apparent, zenith_and_toward)
 from .datation import LineDatation
 from .ground_to_image import PointCorrections, search
-from .status import BEHIND, MISSED, OK, OUTSIDE_DETECTOR, OUTSIDE_TIME
+from .status import OK, OUTSIDE_DETECTOR, OUTSIDE_TIME
 from .surfaces import EllipsoidHeight, Plane
 from .tables import DetectorTable, PoseTable
 from .trajectories import velocity_of

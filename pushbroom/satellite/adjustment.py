@@ -29,7 +29,7 @@ an RPC fitted to the corrected rigorous model over the block's heights
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -45,7 +45,7 @@ from ..geodesy.crs import ecef_from_geodetic, geodetic_from_ecef
 from ..linesensor.model import LineSensorModel
 from ..linesensor.status import OK, STATUS_NAMES
 from ..linesensor.trajectories import OrbitCorrections, OrbitTrajectory, velocity_of
-from ..rpc.correction import MODELS as RPC_CORRECTIONS, corrected_rpc, correction_mask, image_frame
+from ..rpc.correction import corrected_rpc, correction_mask, image_frame
 from ..rpc.model import RPC
 from ..rpc.residuals import RPC_FRAME_POINT_DATA, rpc_frame_point_kind
 from .residuals import N_ORBIT_CORRECTIONS, SATELLITE_POINT_DATA, detector_coordinates_sx, satellite_image_point_kind

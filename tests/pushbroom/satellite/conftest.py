@@ -1,6 +1,5 @@
 """A synthetic satellite line sensor: polar orbit over longitude 20 deg, body z to nadir."""
 
-import numpy as np
 import pytest
 
 from pushbroom.linesensor import EARTH, Corrections, DetectorArray, LineDatation, LineSensorModel, OrbitTrajectory
