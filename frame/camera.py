@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import arguments
 from .block import FrameCameraSpec
 from .errors import InputError
 
@@ -50,13 +51,6 @@ def _positive_int(name: str, value) -> int:
     if out <= 0:
         raise InputError(f"FrameCamera: argument {name!r} must be a positive integer (pixels), found {value!r}")
     return out
-
-
-def _as_pairs(name: str, value) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 0 or arr.shape[-1] != 2:
-        raise InputError(f"FrameCamera: argument {name!r} must have shape (..., 2), found shape {arr.shape}")
-    return arr
 
 
 @dataclass(frozen=True)
@@ -174,7 +168,7 @@ class FrameCamera:
         ndarray, shape (..., 2)
             x, y in mm.
         """
-        cr = _as_pairs("col_row", col_row)
+        cr = arguments.vectors("FrameCamera", "col_row", col_row, 2)
         out = np.empty(cr.shape)
         out[..., 0] = (cr[..., 0] - (self.width - 1) / 2.0) * self.pixel_size_mm
         out[..., 1] = ((self.height - 1) / 2.0 - cr[..., 1]) * self.pixel_size_mm
@@ -194,7 +188,7 @@ class FrameCamera:
         ndarray, shape (..., 2)
             col, row in pixels.
         """
-        xy = _as_pairs("xy_mm", xy_mm)
+        xy = arguments.vectors("FrameCamera", "xy_mm", xy_mm, 2)
         out = np.empty(xy.shape)
         out[..., 0] = xy[..., 0] / self.pixel_size_mm + (self.width - 1) / 2.0
         out[..., 1] = (self.height - 1) / 2.0 - xy[..., 1] / self.pixel_size_mm
@@ -212,7 +206,7 @@ class FrameCamera:
         -------
         ndarray of bool, shape (...)
         """
-        cr = _as_pairs("col_row", col_row)
+        cr = arguments.vectors("FrameCamera", "col_row", col_row, 2)
         col, row = cr[..., 0], cr[..., 1]
         return (col >= -0.5) & (col <= self.width - 0.5) & (row >= -0.5) & (row <= self.height - 0.5)
 

@@ -37,8 +37,8 @@ from typing import NamedTuple
 import casadi as ca
 import numpy as np
 
+from . import arguments
 from .adjustment.codegen import generated_function
-from .errors import InputError
 from .rotation import rotation_from_elements_sx, rotation_from_rotvec_sx
 
 __all__ = [
@@ -126,36 +126,6 @@ def _elements(rotation: np.ndarray) -> np.ndarray:
     return rotation.reshape(rotation.shape[:-2] + (9,))
 
 
-# ---------------------------------------------------------------------------- validation helpers
-def _vectors(func: str, name: str, value, size: int) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 0 or arr.shape[-1] != size:
-        raise InputError(f"{func}: argument {name!r} must have shape (..., {size}), found shape {arr.shape}")
-    return arr
-
-
-def _matrices(func: str, name: str, value) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim < 2 or arr.shape[-2:] != (3, 3):
-        raise InputError(f"{func}: argument {name!r} must have shape (..., 3, 3), found shape {arr.shape}")
-    return arr
-
-
-def _focal(func: str, value) -> np.ndarray:
-    f = np.asarray(value, dtype=float)
-    if not np.all(np.isfinite(f)) or np.any(f <= 0.0):
-        raise InputError(
-            f"{func}: argument 'focal_length_mm' must be positive and finite, found {value!r}"
-        )
-    return f
-
-
-def _principal_point(func: str, value) -> np.ndarray:
-    if value is None:
-        return np.zeros(2)
-    return _vectors(func, "principal_point_mm", value, 2)
-
-
 # ---------------------------------------------------------------------------- projection
 class FocalPlaneProjection(NamedTuple):
     """Result of :func:`project_to_focal_plane` (a named tuple, unpacks as ``xy, in_front, uvw``).
@@ -214,18 +184,18 @@ def project_to_focal_plane(xyz, position, rotation, focal_length_mm, principal_p
     (array([10.,  0.]), True)
     """
     name = "project_to_focal_plane"
-    xyz = _vectors(name, "xyz", xyz, 3)
-    position = _vectors(name, "position", position, 3)
-    rotation = _matrices(name, "rotation", rotation)
-    f = _focal(name, focal_length_mm)
-    pp = _principal_point(name, principal_point_mm)
+    xyz = arguments.vectors(name, "xyz", xyz, 3)
+    position = arguments.vectors(name, "position", position, 3)
+    rotation = arguments.rotation_matrices(name, "rotation", rotation)
+    f = arguments.focal_length_mm(name, focal_length_mm)
+    pp = arguments.principal_point_mm(name, principal_point_mm)
     xy, uvw = generated_function("collinearity_projection", _projection_function).broadcast(
         xyz, position, _elements(rotation), f, pp)
     xy, uvw = xy[..., 0], uvw[..., 0]
     w = uvw[..., 2]
     xy[w == 0.0] = np.nan
     if correction_mm is not None:
-        xy = xy - _vectors(name, "correction_mm", correction_mm, 2)
+        xy = xy - arguments.vectors(name, "correction_mm", correction_mm, 2)
     return FocalPlaneProjection(xy, w < 0.0, uvw)
 
 
@@ -253,13 +223,13 @@ def image_ray(xy_mm, rotation, focal_length_mm, principal_point_mm=(0.0, 0.0), c
         Unit vectors (dimensionless) in the object-space axes.
     """
     name = "image_ray"
-    xy = _vectors(name, "xy_mm", xy_mm, 2)
-    rotation = _matrices(name, "rotation", rotation)
-    f = _focal(name, focal_length_mm)
-    pp = _principal_point(name, principal_point_mm)
+    xy = arguments.vectors(name, "xy_mm", xy_mm, 2)
+    rotation = arguments.rotation_matrices(name, "rotation", rotation)
+    f = arguments.focal_length_mm(name, focal_length_mm)
+    pp = arguments.principal_point_mm(name, principal_point_mm)
     red = xy - pp
     if correction_mm is not None:
-        red = red + _vectors(name, "correction_mm", correction_mm, 2)
+        red = red + arguments.vectors(name, "correction_mm", correction_mm, 2)
     (d,) = generated_function("image_ray", _ray_function).broadcast(red, _elements(rotation), f)
     return d[..., 0]
 
@@ -288,10 +258,10 @@ def collinearity_jacobian_point(xyz, position, rotation, focal_length_mm):
     ndarray, shape (..., 2, 3)
     """
     name = "collinearity_jacobian_point"
-    xyz = _vectors(name, "xyz", xyz, 3)
-    position = _vectors(name, "position", position, 3)
-    rotation = _matrices(name, "rotation", rotation)
-    f = _focal(name, focal_length_mm)
+    xyz = arguments.vectors(name, "xyz", xyz, 3)
+    position = arguments.vectors(name, "position", position, 3)
+    rotation = arguments.rotation_matrices(name, "rotation", rotation)
+    f = arguments.focal_length_mm(name, focal_length_mm)
     (jacobian,) = generated_function("collinearity_point_jacobian", _point_jacobian_function).broadcast(
         xyz, position, _elements(rotation), f)
     return jacobian
@@ -322,10 +292,10 @@ def collinearity_jacobian_exterior(xyz, position, rotation, focal_length_mm):
         Columns X_c, Y_c, Z_c, d1, d2, d3.
     """
     name = "collinearity_jacobian_exterior"
-    xyz = _vectors(name, "xyz", xyz, 3)
-    position = _vectors(name, "position", position, 3)
-    rotation = _matrices(name, "rotation", rotation)
-    f = _focal(name, focal_length_mm)
+    xyz = arguments.vectors(name, "xyz", xyz, 3)
+    position = arguments.vectors(name, "position", position, 3)
+    rotation = arguments.rotation_matrices(name, "rotation", rotation)
+    f = arguments.focal_length_mm(name, focal_length_mm)
     (jacobian,) = generated_function("collinearity_exterior_jacobian", _exterior_jacobian_function).broadcast(
         xyz, position, _elements(rotation), f)
     return jacobian

@@ -32,12 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .collinearity import (
-    _focal,
-    _matrices,
-    _principal_point,
-    _vectors,
-)
+from . import arguments
 from .errors import ConvergenceError, DegenerateGeometryError, InputError
 from .intersection_kernel import UPPER
 from .intersection_kernel import linear_sums, linearize
@@ -215,24 +210,6 @@ def _inverse_symmetric_3x3(a: np.ndarray) -> np.ndarray:
     return out
 
 
-def _weights(func: str, sigma_mm, n_obs: int) -> np.ndarray:
-    """Weights 1/sigma^2 of shape (n_obs, 2) from None, a scalar, (n_obs,) or (n_obs, 2)."""
-    if sigma_mm is None:
-        return np.ones((n_obs, 2))
-    s = np.asarray(sigma_mm, dtype=float)
-    if s.shape == (n_obs,):
-        s = s[:, None]
-    if s.shape not in ((), (n_obs, 1), (n_obs, 2)):
-        raise InputError(
-            f"{func}: argument 'sigma_mm' must be a scalar or have shape ({n_obs},) or ({n_obs}, 2), "
-            f"found shape {np.shape(sigma_mm)}"
-        )
-    s = np.broadcast_to(s, (n_obs, 2))
-    if not np.all(np.isfinite(s)) or np.any(s <= 0.0):
-        raise InputError(f"{func}: argument 'sigma_mm' must be positive and finite, found {sigma_mm!r}")
-    return 1.0 / (s * s)
-
-
 def _per_obs(func, name, arr, n_obs, trailing, image_index):
     """Broadcast a per-observation array, or pick a per-image one with ``image_index``, to
     shape (n_obs,) + trailing."""
@@ -361,23 +338,23 @@ def _core(point_index, n_points, xy, pos, rot, f, pp, w, iterations, tolerance, 
 
 def _prepare(func, xy_mm, positions, rotations, focal_length_mm, principal_point_mm, sigma_mm,
              image_index=None):
-    xy = _vectors(func, "xy_mm", xy_mm, 2)
+    xy = arguments.vectors(func, "xy_mm", xy_mm, 2)
     if xy.ndim != 2:
         raise InputError(f"{func}: argument 'xy_mm' must have shape (m, 2), found shape {xy.shape}")
     n_obs = xy.shape[0]
     if not np.all(np.isfinite(xy)):
         raise InputError(f"{func}: argument 'xy_mm' must be finite, found nan or inf")
-    _vectors(func, "positions", positions, 3)
-    _matrices(func, "rotations", rotations)
+    arguments.vectors(func, "positions", positions, 3)
+    arguments.rotation_matrices(func, "rotations", rotations)
     pos = np.ascontiguousarray(_per_obs(func, "positions", positions, n_obs, (3,), image_index))
     rot = np.ascontiguousarray(_per_obs(func, "rotations", rotations, n_obs, (3, 3), image_index))
-    f = _focal(func, focal_length_mm)
+    f = arguments.focal_length_mm(func, focal_length_mm)
     f = _per_obs(func, "focal_length_mm", f, n_obs, (), image_index)
-    pp = _principal_point(func, principal_point_mm)
+    pp = arguments.principal_point_mm(func, principal_point_mm)
     pp = _per_obs(func, "principal_point_mm", pp, n_obs, (2,), image_index)
     if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(rot))):
         raise InputError(f"{func}: arguments 'positions' and 'rotations' must be finite, found nan or inf")
-    w = _weights(func, sigma_mm, n_obs)
+    w = arguments.weights_from_sigma_mm(func, sigma_mm, n_obs)
     return xy, pos, rot, f, pp, w
 
 

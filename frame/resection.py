@@ -64,15 +64,9 @@ from itertools import combinations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .collinearity import (
-    _focal,
-    _principal_point,
-    _vectors,
-    collinearity_jacobian_exterior,
-    project_to_focal_plane,
-)
+from . import arguments
+from .collinearity import collinearity_jacobian_exterior, project_to_focal_plane
 from .errors import ConvergenceError, DegenerateGeometryError, InputError
-from .intersection import _weights
 from .rotation import opk_from_rotation, rotation_from_rotvec, rotation_matrix
 
 __all__ = ["ResectionResult", "space_resection", "p3p_grunert"]
@@ -463,8 +457,8 @@ def space_resection(xyz, xy_mm, focal_length_mm, principal_point_mm=(0.0, 0.0), 
         Malformed arguments.
     """
     func = "space_resection"
-    xyz = _vectors(func, "xyz", xyz, 3)
-    xy = _vectors(func, "xy_mm", xy_mm, 2)
+    xyz = arguments.vectors(func, "xyz", xyz, 3)
+    xy = arguments.vectors(func, "xy_mm", xy_mm, 2)
     if xyz.ndim != 2 or xy.ndim != 2 or xyz.shape[0] != xy.shape[0]:
         raise InputError(
             f"{func}: arguments 'xyz' (n, 3) and 'xy_mm' (n, 2) must describe the same n points, "
@@ -472,10 +466,10 @@ def space_resection(xyz, xy_mm, focal_length_mm, principal_point_mm=(0.0, 0.0), 
         )
     if not (np.all(np.isfinite(xyz)) and np.all(np.isfinite(xy))):
         raise InputError(f"{func}: arguments 'xyz' and 'xy_mm' must be finite, found nan or inf")
-    f_scalar = _focal(func, focal_length_mm)
+    f_scalar = arguments.focal_length_mm(func, focal_length_mm)
     if f_scalar.ndim != 0:
         raise InputError(f"{func}: argument 'focal_length_mm' must be a scalar, found shape {f_scalar.shape}")
-    pp = _principal_point(func, principal_point_mm)
+    pp = arguments.principal_point_mm(func, principal_point_mm)
     if pp.shape != (2,):
         raise InputError(f"{func}: argument 'principal_point_mm' must have shape (2,), found {pp.shape}")
     n = xyz.shape[0]
@@ -485,7 +479,7 @@ def space_resection(xyz, xy_mm, focal_length_mm, principal_point_mm=(0.0, 0.0), 
         )
     if int(max_iterations) < 1:
         raise InputError(f"{func}: argument 'max_iterations' must be >= 1, found {max_iterations!r}")
-    w = _weights(func, sigma_mm, n)
+    w = arguments.weights_from_sigma_mm(func, sigma_mm, n)
     f = np.full(n, float(f_scalar))
 
     origin = xyz.mean(axis=0)
