@@ -21,7 +21,7 @@ import numpy as np
 from ..errors import InputError
 from . import kernels
 from .linear_solvers import factorize
-from .normal_equations import Linearization, NormalEquationStructure, ReducedSystem, _incidence_pairs
+from .normal_equations import Linearization, NormalEquationStructure, ReducedSystem, incidence_pairs
 
 __all__ = ["Cofactors", "cofactors", "MAX_DENSE_REDUCED"]
 
@@ -92,7 +92,7 @@ def cofactors(structure: NormalEquationStructure, lin: Linearization, linear_sol
         for sa, (points_a, nodes_a) in enumerate(st.incidences):
             acc = np.zeros((len(points_a), st.reduced_sets[sa].tangent_dim, st.point_dim))
             for sb, (points_b, nodes_b) in enumerate(st.incidences):
-                ia, ib = _incidence_pairs(points_a, points_b, same=False)
+                ia, ib = incidence_pairs(points_a, points_b, same=False)
                 if len(ia) == 0:
                     continue
                 blocks = _gather(q_rr, st, sa, nodes_a[ia], sb, nodes_b[ib])
@@ -121,7 +121,7 @@ def _point_cofactors_compiled(st, system, v_inv, q_rr):
         ka = st.reduced_sets[sa].tangent_dim
         acc = np.zeros((len(points_a), ka, d))
         for sb, (points_b, nodes_b) in enumerate(st.incidences):
-            ia, ib = _incidence_pairs(points_a, points_b, same=False)
+            ia, ib = incidence_pairs(points_a, points_b, same=False)
             if len(ia) == 0:
                 continue
             base = st.node_offsets(sa, nodes_a[ia]) * n_r + st.node_offsets(sb, nodes_b[ib])

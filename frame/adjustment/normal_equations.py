@@ -35,7 +35,7 @@ from . import kernels
 from .problem import Problem
 from .scatter import scatter_add
 
-__all__ = ["NormalEquationStructure", "Linearization", "ReducedSystem"]
+__all__ = ["NormalEquationStructure", "Linearization", "ReducedSystem", "incidence_pairs"]
 
 #: Schur-complement pairs processed per chunk (bounds memory to a few hundred MB).
 SCHUR_CHUNK_PAIRS = 400_000
@@ -132,7 +132,7 @@ class NormalEquationStructure:
             # Schur: pairs of incidences sharing a point.
             for sa in range(len(self.reduced_sets)):
                 for sb in range(sa, len(self.reduced_sets)):
-                    ia, ib = _incidence_pairs(self.incidences[sa][0], self.incidences[sb][0], same=(sa == sb))
+                    ia, ib = incidence_pairs(self.incidences[sa][0], self.incidences[sb][0], same=(sa == sb))
                     if len(ia) == 0:
                         continue
                     if sa == sb:
@@ -317,8 +317,13 @@ class NormalEquationStructure:
         return sp.csr_matrix((data, self.csr_cols, self.csr_indptr), shape=(self.n_reduced, self.n_reduced))
 
 
-def _incidence_pairs(points_a: np.ndarray, points_b: np.ndarray, same: bool):
+def incidence_pairs(points_a: np.ndarray, points_b: np.ndarray, same: bool):
     """All pairs (i, j) of incidences with points_a[i] == points_b[j] (i <= j when ``same``).
+
+    ``points_a``, ``points_b``: the eliminated point block each incidence (observation) touches,
+    int arrays (n_a,) and (n_b,).  Returns the index arrays (ia, ib) of every pair of incidences
+    that share a point: the off-diagonal blocks of the Schur complement (normal equations) and of
+    the point-camera covariances (:mod:`.covariance`) come from exactly these pairs.
 
     Vectorised: sort both lists by point, then for every point repeat its a-incidences over its
     b-incidences.
