@@ -31,7 +31,6 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from frame.adjustment.statistics import difference_table
 from frame.block import FrameBlock, GroundPointTable
 from frame.bundle import BundleOptions, adjust_block
 from frame.collinearity import project_to_focal_plane
@@ -40,16 +39,14 @@ from frame.rotation import rotation_matrix
 
 from ..empirical import status as st
 from ..empirical.intersection import intersect, mean_localization
+from .evaluation import (ObservationArrays, block_with_points, ground_error_table, pixel_error_table,
+                         rigorous_ground_tables)
 from .registry import ModelEntry
 from .rounding import round_to
 from .selection import random_subset, well_distributed
 
 __all__ = ["RunResult", "Comparison", "ComparisonContext", "compare_block", "compare_frame_block", "block_kind",
-           "GROUND_AXES", "PIXEL_AXES"]
-
-GROUND_AXES = ("x", "y", "z")
-PIXEL_AXES = ("col", "row")
-
+           "evaluate_frame_rigorous"]
 
 @dataclass
 class RunResult:
@@ -111,7 +108,7 @@ class ComparisonContext:
     fit_block : FrameBlock or LinescanBlock
         The block given to the models (control coordinates rounded with ``round_control``).
     kind : {"frame", "pushbroom"}
-    obs : _Observations
+    obs : ObservationArrays
     reference : ndarray (n_points, 3)
     local_origin : tuple or None
         Assumed (lon, lat, h) of a local block's origin, for models in geodetic coordinates.
@@ -126,7 +123,7 @@ class ComparisonContext:
     block: object
     fit_block: object
     kind: str
-    obs: "_Observations"
+    obs: ObservationArrays
     reference: np.ndarray
     local_origin: tuple | None = None
     rpc_refinement: str = "affine"
@@ -134,47 +131,7 @@ class ComparisonContext:
     notes: list = field(default_factory=list)
 
 
-class _Observations:
-    """The block's image observations as arrays, with the given ground point of each.
-
-    Works for frame blocks and pushbroom blocks (their line images) alike.
-    """
-
-    def __init__(self, block):
-        obs = block.observations
-        image_of = {str(i): k for k, i in enumerate(block.images.ids)}
-        gp = block.ground_points
-        point_of = {str(p): k for k, p in enumerate(gp.ids)}
-        self.image = np.array([image_of[str(i)] for i in obs.image_ids], dtype=np.int64)
-        self.ground_point = np.array([point_of.get(str(p), -1) for p in obs.point_ids], dtype=np.int64)
-        self.col_row = np.asarray(obs.col_row, dtype=float)
-        sigma = np.asarray(obs.sigma_px, dtype=float)
-        self.sigma_px = np.where(np.isfinite(sigma) & (sigma > 0), sigma, block.default_image_sigma_px)
-        self.n_images = len(block.images)
-
-
-def _pixel_table(predicted, measured):
-    return difference_table(predicted, measured, axes=PIXEL_AXES)
-
-
-def rigorous_ground_tables(block, bundle, result, reference) -> dict:
-    """Control and check tables of a rigorous adjustment against ``reference`` (rows of the block's ground points)."""
-    full_index = {str(p): k for k, p in enumerate(block.ground_points.ids)}
-
-    def table(indices):
-        if len(indices) == 0:
-            return None
-        given = reference[[full_index[str(p)] for p in bundle.point_ids[indices]]]
-        return _ground_table(result.points_xyz[indices], given)
-
-    return {"control": table(bundle.control_index), "check": table(bundle.check_index)}
-
-
-def _ground_table(estimated, given):
-    return difference_table(estimated, given, axes=GROUND_AXES)
-
-
-def _evaluate_image_models(entry: ModelEntry, block: FrameBlock, obs: _Observations, control: np.ndarray,
+def _evaluate_image_models(entry: ModelEntry, block: FrameBlock, obs: ObservationArrays, control: np.ndarray,
                            check: np.ndarray, reference: np.ndarray):
     gp = block.ground_points
     xyz = np.asarray(gp.xyz, dtype=float)
@@ -229,26 +186,26 @@ def _evaluate_image_models(entry: ModelEntry, block: FrameBlock, obs: _Observati
 
     c_sel, c_pred, c_est, c_given, _ = evaluate(control)
     k_sel, k_pred, k_est, k_given, k_ok = evaluate(check) if len(check) else (np.zeros(0, int),) * 2 + (None,) * 3
-    pixels = {"control": _pixel_table(c_pred, obs.col_row[c_sel]),
-              "check": _pixel_table(k_pred, obs.col_row[k_sel]) if len(check) else None}
-    ground = {"control": _ground_table(c_est, c_given) if len(c_est) else None,
-              "check": _ground_table(k_est, k_given) if len(check) and len(k_est) else None}
+    pixels = {"control": pixel_error_table(c_pred, obs.col_row[c_sel]),
+              "check": pixel_error_table(k_pred, obs.col_row[k_sel]) if len(check) else None}
+    ground = {"control": ground_error_table(c_est, c_given) if len(c_est) else None,
+              "check": ground_error_table(k_est, k_given) if len(check) and len(k_est) else None}
     counts.update(check_points_evaluated=int(k_ok.sum()) if len(check) else 0, check_points=int(len(check)))
     vectors = np.hstack([obs.col_row[k_sel], k_pred - obs.col_row[k_sel]]) if len(check) else np.zeros((0, 4))
     return ground, pixels, counts, note, vectors
 
 
-def _subset_block(block: FrameBlock, keep: np.ndarray) -> FrameBlock:
-    gp = block.ground_points
-    table = GroundPointTable(ids=np.asarray(gp.ids)[keep], xyz=np.asarray(gp.xyz)[keep],
-                             sigma=np.asarray(gp.sigma)[keep], role=np.asarray(gp.role)[keep])
-    return replace(block, ground_points=table)
+def evaluate_frame_rigorous(block: FrameBlock, obs: ObservationArrays, control: np.ndarray, check: np.ndarray,
+                            reference: np.ndarray):
+    """The ``rigorous`` model on a frame block: adjust with the chosen control, evaluate (module docstring).
 
-
-def _evaluate_rigorous(block: FrameBlock, obs: _Observations, control: np.ndarray, check: np.ndarray,
-                       reference: np.ndarray):
+    Returns
+    -------
+    ground, pixels, counts, note, check_vectors
+        As every block-scope evaluator (:class:`pushbroom.compare.registry.ModelEntry`).
+    """
     keep = np.sort(np.concatenate([control, check]))
-    sub = _subset_block(block, keep)
+    sub = block_with_points(block, keep)
     options = BundleOptions.from_settings(block.settings)
     options.covariance = False
     result = adjust_block(sub, options)
@@ -258,7 +215,7 @@ def _evaluate_rigorous(block: FrameBlock, obs: _Observations, control: np.ndarra
     note = "" if result.converged else "the adjustment did not converge"
     role = bundle.point_role[bundle.observation_point]
     control_residuals = result.residuals_px[(role == "control") & result.observation_active]
-    pixels = {"control": _pixel_table(control_residuals, np.zeros_like(control_residuals)), "check": None}
+    pixels = {"control": pixel_error_table(control_residuals, np.zeros_like(control_residuals)), "check": None}
     vectors = np.zeros((0, 4))
     gp = sub.ground_points
     gp_index = {str(p): k for k, p in enumerate(gp.ids)}
@@ -276,7 +233,7 @@ def _evaluate_rigorous(block: FrameBlock, obs: _Observations, control: np.ndarra
             here = camera_index == ci
             predicted[here] = camera.focal_plane_to_pixel(xy[here])
         measured = block.observations.col_row[bundle.kept_observations[is_check]]
-        pixels["check"] = _pixel_table(predicted, measured)
+        pixels["check"] = pixel_error_table(predicted, measured)
         vectors = np.hstack([measured, predicted - measured])
     ground = rigorous_ground_tables(block, bundle, result, reference)
     return ground, pixels, counts, note, vectors
@@ -363,7 +320,7 @@ def compare_block(block, entries: list, control_counts, repeat: int | None = Non
     kind = block_kind(block)
     reference = np.asarray(gp.xyz, dtype=float)
     fit_block = block if round_control is None else _rounded_block(block, round_control)
-    obs = _Observations(block)
+    obs = ObservationArrays(block)
     context = ComparisonContext(block, fit_block, kind, obs, reference, local_origin, rpc_refinement)
     rng = np.random.default_rng(seed)
     runs = []

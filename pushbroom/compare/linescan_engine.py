@@ -11,24 +11,15 @@ through the adjusted trajectory (corrections and boresight included) minus the m
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
-from frame.block import GroundPointTable
 from frame.bundle import BundleOptions
 
 from ..linescan.bundle import adjust_linescan_block
 from ..linescan.image_model import line_image_model
+from .evaluation import block_with_points, pixel_error_table, rigorous_ground_tables
 
 __all__ = ["evaluate_linescan_rigorous"]
-
-
-def _subset(block, keep):
-    gp = block.ground_points
-    table = GroundPointTable(ids=np.asarray(gp.ids)[keep], xyz=np.asarray(gp.xyz)[keep],
-                             sigma=np.asarray(gp.sigma)[keep], role=np.asarray(gp.role)[keep])
-    return replace(block, ground_points=table)
 
 
 def evaluate_linescan_rigorous(block, obs, control, check, reference):
@@ -37,11 +28,9 @@ def evaluate_linescan_rigorous(block, obs, control, check, reference):
     Returns
     -------
     ground, pixels, counts, note, check_vectors
-        As the evaluators of :mod:`.frame_engine`.
+        As every block-scope evaluator (:class:`pushbroom.compare.registry.ModelEntry`).
     """
-    from .frame_engine import _pixel_table, rigorous_ground_tables
-
-    sub = _subset(block, np.sort(np.concatenate([control, check])))
+    sub = block_with_points(block, np.sort(np.concatenate([control, check])))
     options = BundleOptions.from_settings(block.settings)
     options.covariance = False
     result = adjust_linescan_block(sub, options, covariance=False)
@@ -52,7 +41,7 @@ def evaluate_linescan_rigorous(block, obs, control, check, reference):
     note = "" if result.converged else "the adjustment did not converge"
     role = bundle.point_role[line["point"]]
     control_v = result.residuals_px[(role == "control") & result.observation_active]
-    pixels = {"control": _pixel_table(control_v, np.zeros_like(control_v)), "check": None}
+    pixels = {"control": pixel_error_table(control_v, np.zeros_like(control_v)), "check": None}
     vectors = np.zeros((0, 4))
     gp = sub.ground_points
     gp_index = {str(p): k for k, p in enumerate(gp.ids)}
@@ -70,7 +59,7 @@ def evaluate_linescan_rigorous(block, obs, control, check, reference):
             predicted[here] = np.stack([res.col, res.row], axis=1)
         measured = block.observations.col_row[line["kept"][is_check]]
         good = np.all(np.isfinite(predicted), axis=1)
-        pixels["check"] = _pixel_table(predicted[good], measured[good])
+        pixels["check"] = pixel_error_table(predicted[good], measured[good])
         vectors = np.hstack([measured[good], predicted[good] - measured[good]])
     ground = rigorous_ground_tables(block, bundle, result, reference)
     return ground, pixels, counts, note, vectors

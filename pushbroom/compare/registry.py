@@ -118,9 +118,9 @@ def _rigorous(context, control, check):
         from .linescan_engine import evaluate_linescan_rigorous
 
         return evaluate_linescan_rigorous(context.fit_block, context.obs, control, check, context.reference)
-    from .frame_engine import _evaluate_rigorous
+    from .frame_engine import evaluate_frame_rigorous
 
-    return _evaluate_rigorous(context.fit_block, context.obs, control, check, context.reference)
+    return evaluate_frame_rigorous(context.fit_block, context.obs, control, check, context.reference)
 
 
 def _rpc(context, control, check):

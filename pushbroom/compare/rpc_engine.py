@@ -22,6 +22,7 @@ from frame.errors import NotSolvableError
 
 from ..rpc.block import intersect
 from ..rpc.refine import ControlPoints, refine
+from .evaluation import ground_error_table, pixel_error_table
 
 __all__ = ["evaluate_rpc", "REFINEMENTS"]
 
@@ -37,7 +38,7 @@ def evaluate_rpc(image_rpcs, block, obs, control, check, reference, mapping, ref
         One per image of the block (``rpc`` None where none could be fitted).
     block : FrameBlock or LinescanBlock
         Its ground coordinates are those given to the model (rounded, if so asked).
-    obs : frame_engine._Observations
+    obs : evaluation.ObservationArrays
     control, check : ndarray of int
         Ground point indices.
     reference : ndarray (n_points, 3)
@@ -48,10 +49,8 @@ def evaluate_rpc(image_rpcs, block, obs, control, check, reference, mapping, ref
     Returns
     -------
     ground, pixels, counts, note, check_vectors
-        As the other evaluators of :mod:`.frame_engine`.
+        As every block-scope evaluator (:class:`pushbroom.compare.registry.ModelEntry`).
     """
-    from .frame_engine import _ground_table, _pixel_table  # the shared table helpers
-
     gp = block.ground_points
     xyz = np.asarray(gp.xyz, dtype=float)
     lon, lat, h = mapping.to_geodetic(xyz)
@@ -118,14 +117,14 @@ def evaluate_rpc(image_rpcs, block, obs, control, check, reference, mapping, ref
         return sel[good], predicted[good], estimated, reference[points][ok], ok
 
     c_sel, c_pred, c_est, c_given, _ = evaluate(control)
-    pixels = {"control": _pixel_table(c_pred, obs.col_row[c_sel]), "check": None}
-    ground = {"control": _ground_table(c_est, c_given) if len(c_est) else None, "check": None}
+    pixels = {"control": pixel_error_table(c_pred, obs.col_row[c_sel]), "check": None}
+    ground = {"control": ground_error_table(c_est, c_given) if len(c_est) else None, "check": None}
     vectors = np.zeros((0, 4))
     counts["check_points_evaluated"] = 0
     if len(check):
         k_sel, k_pred, k_est, k_given, k_ok = evaluate(check)
-        pixels["check"] = _pixel_table(k_pred, obs.col_row[k_sel])
-        ground["check"] = _ground_table(k_est, k_given) if len(k_est) else None
+        pixels["check"] = pixel_error_table(k_pred, obs.col_row[k_sel])
+        ground["check"] = ground_error_table(k_est, k_given) if len(k_est) else None
         counts["check_points_evaluated"] = int(k_ok.sum())
         vectors = np.hstack([obs.col_row[k_sel], k_pred - obs.col_row[k_sel]])
     return ground, pixels, counts, note, vectors

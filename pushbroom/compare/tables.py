@@ -14,7 +14,8 @@ import math
 
 import numpy as np
 
-from .frame_engine import GROUND_AXES, PIXEL_AXES, Comparison
+from .evaluation import GROUND_AXES, PIXEL_AXES
+from .frame_engine import Comparison
 
 __all__ = ["aggregate", "text_report", "runs_csv", "CSV_COLUMNS"]
 

@@ -103,7 +103,7 @@ def test_dlt_errors_match_an_independent_per_line_image_fit(sim, comparison):
 def test_rigorous_check_errors_against_the_truth(sim, comparison):
     """Adjusted check coordinates are close to the true points (not only to the noisy given ones)."""
     from pushbroom.compare.linescan_engine import evaluate_linescan_rigorous
-    from pushbroom.compare.frame_engine import _Observations
+    from pushbroom.compare.evaluation import ObservationArrays
 
     block = sim.block
     gp = block.ground_points
@@ -111,7 +111,7 @@ def test_rigorous_check_errors_against_the_truth(sim, comparison):
     role = np.asarray(gp.role)
     control = np.flatnonzero(role == "control")[:7]
     check = np.flatnonzero(role == "check")
-    ground, _, _, _, _ = evaluate_linescan_rigorous(block, _Observations(block), control, check, truth)
+    ground, _, _, _, _ = evaluate_linescan_rigorous(block, ObservationArrays(block), control, check, truth)
     assert np.hypot(ground["check"]["rmse"]["x"], ground["check"]["rmse"]["y"]) < 0.5 * sim.gsd_m
 
 
