@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .fitting import ground_degeneracy
 from .ground_to_image import GroundToImageModel
 from .linear_form import LinearForm
 
@@ -36,24 +37,12 @@ class AffineForm(LinearForm):
         return [u[0], u[1], u[2], 1.0]
 
     def degeneracy(self, u):
-        return _ground_degeneracy(u)
+        return ground_degeneracy(u)
 
     # Localisation: x (given Z) is linear in X, Y, numerator a . (X, Y, Z, 1), no denominator.
     def numerator_denominator(self, c):
         """(numerators (2, 4), denominator (4,)) of x = (a . g) / (l . g), g = (X, Y, Z, 1)."""
         return c.reshape(2, 4), np.array([0.0, 0.0, 0.0, 1.0])
-
-
-def _ground_degeneracy(u: np.ndarray) -> str:
-    centred = u - u.mean(axis=0)
-    singular = np.linalg.svd(centred, compute_uv=False) if len(u) > 1 else np.zeros(3)
-    rank = int(np.sum(singular > 1e-9 * max(singular[0], 1e-300)))
-    if rank <= 1:
-        return "the ground points are collinear (or coincide)"
-    if rank == 2:
-        return ("the ground points lie on one plane (no relief relative to a plane), so the height terms "
-                "cannot be separated; add control points off that plane or use poly2d")
-    return "the configuration of the ground points is degenerate for this model"
 
 
 class AffineModel(GroundToImageModel):

@@ -22,8 +22,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .affine import _ground_degeneracy
-from .fitting import ModelForm
+from .fitting import ModelForm, ground_degeneracy
 from .ground_to_image import GroundToImageModel
 
 __all__ = ["DLTForm", "DLTModel"]
@@ -56,7 +55,7 @@ class DLTForm(ModelForm):
         return solution
 
     def degeneracy(self, u):
-        return _ground_degeneracy(u)
+        return ground_degeneracy(u)
 
     def numerator_denominator(self, c):
         """(numerators (2, 4), denominator (4,)) of x = (a . g) / (l . g), g = (X, Y, Z, 1)."""

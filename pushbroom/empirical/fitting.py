@@ -38,7 +38,8 @@ from frame.errors import DegenerateGeometryError, InputError, NotSolvableError
 
 from .normalisation import Normalisation
 
-__all__ = ["ModelForm", "FitResult", "fit_form", "fit_kind", "check_points_array", "RANK_TOLERANCE"]
+__all__ = ["ModelForm", "FitResult", "fit_form", "fit_kind", "points_array", "check_points_array", "ground_degeneracy",
+           "RANK_TOLERANCE"]
 
 #: Smallest singular value of the column-equilibrated design matrix, relative to the largest,
 #: below which the coefficients count as undetermined.
@@ -112,13 +113,28 @@ class ModelForm:
         raise NotImplementedError
 
 
-def check_points_array(name: str, value, dim: int) -> np.ndarray:
-    """An (n, dim) float array of finite coordinates, or an InputError naming ``name`` and the row."""
+def points_array(name: str, value, dim: int) -> np.ndarray:
+    """``value`` as an (n, dim) float array (one point (dim,) is (1, dim)); NaN allowed.
+
+    ``project`` and ``localize`` take points in this shape and give a status per point (a NaN
+    coordinate is ``INVALID_INPUT``); the fit needs finite ones (:func:`check_points_array`).
+
+    Raises
+    ------
+    InputError
+        Any other shape, naming ``name``.
+    """
     array = np.asarray(value, dtype=float)
     if array.ndim == 1 and array.shape[0] == dim:
         array = array[None, :]
     if array.ndim != 2 or array.shape[1] != dim:
         raise InputError(f"{name}: expected an array of shape (n, {dim}), found shape {array.shape}")
+    return array
+
+
+def check_points_array(name: str, value, dim: int) -> np.ndarray:
+    """An (n, dim) float array of finite coordinates, or an InputError naming ``name`` and the row."""
+    array = points_array(name, value, dim)
     bad = ~np.all(np.isfinite(array), axis=1)
     if np.any(bad):
         rows = np.flatnonzero(bad)
@@ -128,6 +144,24 @@ def check_points_array(name: str, value, dim: int) -> np.ndarray:
         )
     return array
 
+
+def ground_degeneracy(u: np.ndarray) -> str:
+    """Why ground points (n, 3) cannot determine a ground-to-image model with height terms (DLT, affine).
+
+    The rank of the centred points says it: 1 or less, the points are collinear (or coincide);
+    2, they lie on one plane, so the height terms cannot be separated from the planimetric ones.
+    The forms' :meth:`ModelForm.degeneracy` returns this reason once the design matrix is found
+    rank deficient.
+    """
+    centred = u - u.mean(axis=0)
+    singular = np.linalg.svd(centred, compute_uv=False) if len(u) > 1 else np.zeros(3)
+    rank = int(np.sum(singular > 1e-9 * max(singular[0], 1e-300)))
+    if rank <= 1:
+        return "the ground points are collinear (or coincide)"
+    if rank == 2:
+        return ("the ground points lie on one plane (no relief relative to a plane), so the height terms "
+                "cannot be separated; add control points off that plane or use poly2d")
+    return "the configuration of the ground points is degenerate for this model"
 
 def fit_kind(form: ModelForm) -> ResidualKind:
     """The residual kind of the fit: input ``coefficients``, data (u, v_observed); r = F(c, u) - v."""

@@ -20,10 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from frame.errors import InputError
-
 from . import status as st
-from .fitting import FitResult, fit_form
+from .fitting import FitResult, fit_form, points_array
 
 __all__ = ["GroundToImageModel", "Projection", "Localization"]
 
@@ -58,15 +56,6 @@ class Localization:
 
     xyz: np.ndarray
     status: np.ndarray
-
-
-def _as_points(name: str, value, dim: int) -> np.ndarray:
-    array = np.asarray(value, dtype=float)
-    if array.ndim == 1 and array.shape[0] == dim:
-        array = array[None, :]
-    if array.ndim != 2 or array.shape[1] != dim:
-        raise InputError(f"{name}: expected an array of shape (n, {dim}), found shape {array.shape}")
-    return array
 
 
 class GroundToImageModel:
@@ -156,7 +145,7 @@ class GroundToImageModel:
 
     def project(self, ground_xyz) -> Projection:
         """Image (col, row) in px of ground points (n, 3); status per point."""
-        g = _as_points("ground_xyz", ground_xyz, 3)
+        g = points_array("ground_xyz", ground_xyz, 3)
         valid = np.all(np.isfinite(g), axis=1)
         u = self.ground_normalisation.normalise(np.where(valid[:, None], g, 0.0))
         _, denominator = self.form.numerator_denominator(self.coefficients)
@@ -168,7 +157,7 @@ class GroundToImageModel:
 
     def localize(self, col_row, height) -> Localization:
         """Ground (X, Y, Z) of image points (n, 2) px at heights Z (n,) or scalar; status per point."""
-        v_raw = _as_points("col_row", col_row, 2)
+        v_raw = points_array("col_row", col_row, 2)
         n = len(v_raw)
         z = np.broadcast_to(np.asarray(height, dtype=float), (n,)).astype(float)
         valid = np.all(np.isfinite(v_raw), axis=1) & np.isfinite(z)

@@ -25,8 +25,8 @@ import numpy as np
 from frame.errors import InputError
 
 from . import status as st
-from .fitting import FitResult, fit_form
-from .ground_to_image import Localization, Projection, _as_points
+from .fitting import FitResult, fit_form, points_array
+from .ground_to_image import Localization, Projection
 from .linear_form import LinearForm
 
 __all__ = ["Poly2DForm", "Poly2DModel", "CHAPTER_TERMS"]
@@ -102,7 +102,7 @@ class Poly2DModel:
 
     def localize(self, col_row, height=None) -> Localization:
         """Ground (X, Y, Z) of image points (n, 2) px: Z is ``height`` (NaN without it)."""
-        v_raw = _as_points("col_row", col_row, 2)
+        v_raw = points_array("col_row", col_row, 2)
         n = len(v_raw)
         valid = np.all(np.isfinite(v_raw), axis=1)
         u = self.fit_result.input_normalisation.normalise(np.where(valid[:, None], v_raw, 0.0))
@@ -117,7 +117,7 @@ class Poly2DModel:
         g = np.asarray(ground, dtype=float)
         if g.ndim == 2 and g.shape[1] == 3:
             g = g[:, :2]
-        g = _as_points("ground", g, 2)
+        g = points_array("ground", g, 2)
         valid = np.all(np.isfinite(g), axis=1)
         target = self.fit_result.output_normalisation.normalise(np.where(valid[:, None], g, 0.0))
         c = self.coefficients
