@@ -21,41 +21,31 @@ import json
 
 import numpy as np
 
-from ..geodesy.block_frame import coordinate_format, eo_to_user, points_to_user
+from ..geodesy.block_frame import coordinate_format, eo_to_user
 from ..linescan.calibration import LINE_PARAMETERS, file_units_factor
 from .outputs import (
-    _csv,
-    _number,
-    _self_calibration_json,
-    adjusted_point_rows,
+    EO_HEADER,
+    block_report,
     blunders_text,
     camera_toml_table,
-    excluded_points,
+    csv_text,
     excluded_points_text,
+    frame_images_csv,
     ground_differences_text,
+    image_point_w,
+    points_csv,
     self_calibration_text,
     summary_text,
     toml_number,
 )
-from .satellite_outputs import satellite_counts, satellite_files, satellite_report, satellite_text, with_satellite_rows
+from .satellite_outputs import satellite_files, satellite_text, with_satellite_rows
 from .toml_file import toml_text
 
 __all__ = ["linescan_report_dict", "linescan_result_files"]
 
-EO_HEADER = ["x", "y", "z", "omega", "phi", "kappa", "sigma_x", "sigma_y", "sigma_z", "sigma_omega", "sigma_phi",
-             "sigma_kappa"]
-
-
 def _g(value) -> float:
     """A value of cameras.toml with 8 significant digits (calibration values are micrometres in mm)."""
     return float(f"{float(value):.8g}") if np.isfinite(value) else float("nan")
-
-
-def _table(t):
-    if t is None:
-        return None
-    return {"rmse": {a: _number(v) for a, v in t["rmse"].items()},
-            "max_abs": {a: _number(v) for a, v in t["max_abs"].items()}}
 
 
 def _image_groups(result):
@@ -80,29 +70,12 @@ def blunder_list(result) -> list:
 
 
 def linescan_report_dict(result) -> dict:
-    b = result.bundle
-    block = b.block
-    satellite_images, satellite_observations = satellite_counts(result)
-    n_images = len(block.images) + (len(block.frame.images) if block.frame is not None else 0) + satellite_images
-    return {
-        "format": 1,
-        "converged": bool(result.converged),
-        "iterations": int(result.iterations),
-        "seconds": _number(result.seconds, 3),
-        "sigma0": _number(result.sigma0, 4),
-        "redundancy": int(result.redundancy),
-        "counts": {"images": int(n_images), "points": int(len(b.point_ids) - len(result.dropped_points)),
-                   "image_observations": int(sum(int(g.active.sum()) for g in _image_groups(result)))
-                   + satellite_observations,
-                   "control_points": int(len(b.control_index)), "check_points": int(len(b.check_index))},
-        "image_residuals": {k: _number(v, 4) for k, v in result.image_residuals.items()},
-        "control": _table(result.control),
-        "check": _table(result.check),
-        "blunders": [{"point": x["point"], "image": x["image"], "w": _number(x["w"], 2)} for x in blunder_list(result)],
-        **({"self_calibration": _self_calibration_json(result)} if result.self_calibration else {}),
-        **({"excluded_points": excluded_points(result)} if excluded_points(result) else {}),
-        **satellite_report(result),
-    }
+    """``report.json`` of a pushbroom block: its line images, frame images and satellite images."""
+    block = result.bundle.block
+    frame_images = len(block.frame.images) if block.frame is not None else 0
+    return block_report(result, images=len(block.images) + frame_images,
+                        image_observations=sum(int(g.active.sum()) for g in _image_groups(result)),
+                        blunders=blunder_list(result))
 
 
 def trajectory_csv(result) -> str:
@@ -119,30 +92,7 @@ def trajectory_csv(result) -> str:
             c.extend(v)
     xy = coordinate_format(block)
     formats = ["s", "%.6f", xy, xy, "%.4f"] + ["%.8f"] * 3 + ["%.4f"] * 3 + ["%.6f"] * 3
-    return _csv(["strip", "time"] + EO_HEADER, columns, formats)
-
-
-def images_csv(result) -> str:
-    frame = result.bundle.block.frame
-    if frame is None:
-        return "image,camera," + ",".join(EO_HEADER) + "\n"
-    position, opk_rad = eo_to_user(frame, result.eo_position, result.eo_opk_rad)
-    cols = [list(frame.images.ids), list(frame.images.camera_ids), *position.T.tolist(),
-            *np.degrees(opk_rad).T.tolist(), *result.eo_sigma[:, 0:3].T.tolist(),
-            *np.degrees(result.eo_sigma[:, 3:6]).T.tolist()]
-    xy = coordinate_format(frame)
-    return _csv(["image", "camera"] + EO_HEADER, cols, ["s", "s", xy, xy, "%.4f"] + ["%.8f"] * 3 + ["%.4f"] * 3
-                + ["%.6f"] * 3)
-
-
-def points_csv(result) -> str:
-    b = result.bundle
-    rows = adjusted_point_rows(result)
-    xyz = points_to_user(b.block, result.points_xyz[rows])
-    xy = coordinate_format(b.block)
-    cols = [list(b.point_ids[rows]), *xyz.T.tolist(), *result.points_sigma[rows].T.tolist(), list(b.point_role[rows])]
-    return _csv(["point", "x", "y", "z", "sigma_x", "sigma_y", "sigma_z", "role"], cols,
-                ["s", xy, xy] + ["%.4f"] * 4 + ["s"])
+    return csv_text(["strip", "time"] + EO_HEADER, columns, formats)
 
 
 def residuals_csv(result) -> str:
@@ -155,13 +105,13 @@ def residuals_csv(result) -> str:
             v[:, 0].tolist(), v[:, 1].tolist()]
     header, formats = ["point", "image", "v_col", "v_row"], ["s", "s", "%.4f", "%.4f"]
     if result.snooping and result.w is not None:
-        w = result.w[np.arange(len(result.w)), np.nanargmax(np.abs(np.nan_to_num(result.w, nan=0.0)), axis=1)]
+        w = image_point_w(result)
         extra = len(v) - len(w)
         cols += [np.concatenate([np.where(result.observation_active, w, np.nan), np.full(extra, np.nan)]).tolist(),
                  np.concatenate([result.redundancy_numbers.mean(axis=1), np.full(extra, np.nan)]).tolist()]
         header += ["w", "redundancy"]
         formats += ["%.3f", "%.4f"]
-    return _csv(header, with_satellite_rows(result, header, cols), formats)
+    return csv_text(header, with_satellite_rows(result, header, cols), formats)
 
 
 def cameras_toml(result) -> str:
@@ -231,7 +181,7 @@ def linescan_result_files(result) -> dict:
     return {
         "report.json": json.dumps(report, indent=2) + "\n",
         "report.txt": report_text(result, report),
-        "images.csv": images_csv(result),
+        "images.csv": frame_images_csv(result.bundle.block.frame, result),
         "trajectory.csv": trajectory_csv(result),
         "points.csv": points_csv(result),
         "residuals.csv": residuals_csv(result),

@@ -20,50 +20,69 @@ from ..geodesy.block_frame import coordinate_format, eo_to_user, points_to_user
 from .satellite_outputs import satellite_counts, satellite_files, satellite_report, satellite_text, with_satellite_rows
 from .toml_file import toml_text
 
-__all__ = ["report_dict", "result_files", "camera_toml_table", "toml_number"]
+__all__ = ["report_dict", "result_files", "block_report", "json_number", "difference_table_json", "self_calibration_json",
+           "csv_text", "EO_HEADER", "frame_images_csv", "points_csv", "image_point_w", "camera_toml_table",
+           "toml_number"]
+
+#: The EO columns of images.csv and trajectory.csv (after ``image,camera`` or ``strip,time``).
+EO_HEADER = ["x", "y", "z", "omega", "phi", "kappa", "sigma_x", "sigma_y", "sigma_z", "sigma_omega", "sigma_phi",
+             "sigma_kappa"]
 
 
-def _number(value, digits: int = 6):
+def json_number(value, digits: int = 6):
+    """A number of report.json: rounded to ``digits`` decimals, None (null) where it is not finite."""
     value = float(value)
     return None if not np.isfinite(value) else round(value, digits)
 
 
+def difference_table_json(table) -> dict | None:
+    """A table of :func:`frame.adjustment.statistics.difference_table` as report.json writes it
+    (``rmse`` and ``max_abs`` per axis, 6 decimals), None for no table."""
+    if table is None:
+        return None
+    return {"rmse": {a: json_number(v) for a, v in table["rmse"].items()},
+            "max_abs": {a: json_number(v) for a, v in table["max_abs"].items()}}
+
+
 def report_dict(result: BundleResult) -> dict:
-    """``report.json`` of docs/project-format.md (all keys required; ground figures m, image figures px)."""
+    """``report.json`` of docs/project-format.md for a frame block (with any satellite images)."""
+    block = result.bundle.block
+    return block_report(result, images=len(block.images), image_observations=int(np.sum(result.observation_active)),
+                        blunders=blunder_list(result))
+
+
+def block_report(result, *, images: int, image_observations: int, blunders: list) -> dict:
+    """``report.json`` of docs/project-format.md of any block (all keys required; ground figures m,
+    image figures px).
+
+    ``images`` and ``image_observations`` count the block's own images and active image
+    observations (frame images, line images); the satellite images of the result are added here.
+    ``blunders``: dicts ``point``, ``image``, ``w``.  Extension keys ``self_calibration``,
+    ``excluded_points`` and ``satellite`` when there is something to say.
+    """
     bundle = result.bundle
-    block = bundle.block
-
-    def table(t):
-        if t is None:
-            return None
-        return {
-            "rmse": {a: _number(v) for a, v in t["rmse"].items()},
-            "max_abs": {a: _number(v) for a, v in t["max_abs"].items()},
-        }
-
     satellite_images, satellite_observations = satellite_counts(result)
+    excluded = excluded_points(result)
     return {
         "format": 1,
         "converged": bool(result.converged),
         "iterations": int(result.iterations),
-        "seconds": _number(result.seconds, 3),
-        "sigma0": _number(result.sigma0, 4),
+        "seconds": json_number(result.seconds, 3),
+        "sigma0": json_number(result.sigma0, 4),
         "redundancy": int(result.redundancy),
         "counts": {
-            "images": int(len(block.images)) + satellite_images,
+            "images": int(images) + satellite_images,
             "points": int(len(bundle.point_ids) - len(result.dropped_points)),
-            "image_observations": int(np.sum(result.observation_active)) + satellite_observations,
+            "image_observations": int(image_observations) + satellite_observations,
             "control_points": int(len(bundle.control_index)),
             "check_points": int(len(bundle.check_index)),
         },
-        "image_residuals": {k: _number(v, 4) for k, v in result.image_residuals.items()},
-        "control": table(result.control),
-        "check": table(result.check),
-        "blunders": [
-            {"point": b["point"], "image": b["image"], "w": _number(b["w"], 2)} for b in blunder_list(result)
-        ],
-        **({"self_calibration": _self_calibration_json(result)} if result.self_calibration else {}),
-        **({"excluded_points": excluded_points(result)} if excluded_points(result) else {}),
+        "image_residuals": {k: json_number(v, 4) for k, v in result.image_residuals.items()},
+        "control": difference_table_json(result.control),
+        "check": difference_table_json(result.check),
+        "blunders": [{"point": b["point"], "image": b["image"], "w": json_number(b["w"], 2)} for b in blunders],
+        **({"self_calibration": self_calibration_json(result)} if result.self_calibration else {}),
+        **({"excluded_points": excluded} if excluded else {}),
         **satellite_report(result),
     }
 
@@ -98,7 +117,7 @@ def adjusted_point_rows(result) -> np.ndarray:
     return np.array([i for i, p in enumerate(result.bundle.point_ids) if str(p) not in dropped], dtype=np.int64)
 
 
-def _self_calibration_json(result: BundleResult) -> list:
+def self_calibration_json(result) -> list:
     """Extension key ``self_calibration``: per camera the set, each parameter's estimate, sigma and
     t-value, the correlations above 0.9 and the parameters that are not significant."""
     out = []
@@ -140,7 +159,10 @@ def _pixel(result):
     return np.array([c.pixel_size_mm for c in result.bundle.cameras])[group.indices[1]]
 
 
-def _csv(header, columns, formats) -> str:
+def csv_text(header, columns, formats) -> str:
+    """A result CSV: the ``header`` line, then one row per element of the ``columns`` (lists of
+    equal length).  ``formats``: ``"s"`` for text, else a %-format; a value that is not a finite
+    number is an empty cell."""
     buffer = io.StringIO()
     buffer.write(",".join(header) + "\n")
     n = len(columns[0]) if columns else 0
@@ -151,30 +173,39 @@ def _csv(header, columns, formats) -> str:
     return buffer.getvalue()
 
 
-def images_csv(result: BundleResult) -> str:
-    block = result.bundle.block
+def frame_images_csv(frame_block, result) -> str:
+    """``images.csv``: the adjusted EO of the frame images of ``frame_block`` (None: none, header
+    only) with posterior sigmas, in the user's CRS, angles and their sigmas in degrees."""
+    if frame_block is None:
+        return "image,camera," + ",".join(EO_HEADER) + "\n"
     deg = np.degrees
-    position, opk_rad = eo_to_user(block, result.eo_position, result.eo_opk_rad)
+    position, opk_rad = eo_to_user(frame_block, result.eo_position, result.eo_opk_rad)
     cols = [
-        list(block.images.ids), list(block.images.camera_ids),
+        list(frame_block.images.ids), list(frame_block.images.camera_ids),
         *position.T.tolist(), *deg(opk_rad).T.tolist(),
         *result.eo_sigma[:, 0:3].T.tolist(), *deg(result.eo_sigma[:, 3:6]).T.tolist(),
     ]
-    header = ["image", "camera", "x", "y", "z", "omega", "phi", "kappa",
-              "sigma_x", "sigma_y", "sigma_z", "sigma_omega", "sigma_phi", "sigma_kappa"]
-    xy = coordinate_format(block)
+    xy = coordinate_format(frame_block)
     formats = ["s", "s", xy, xy, "%.4f"] + ["%.8f"] * 3 + ["%.4f"] * 3 + ["%.6f"] * 3
-    return _csv(header, cols, formats)
+    return csv_text(["image", "camera"] + EO_HEADER, cols, formats)
 
 
-def points_csv(result: BundleResult) -> str:
+def points_csv(result) -> str:
+    """``points.csv``: the adjusted points (those data snooping dropped left out) with posterior
+    sigmas (m) and their role, in the user's CRS."""
     b = result.bundle
     rows = adjusted_point_rows(result)
     xyz = points_to_user(b.block, result.points_xyz[rows])
     cols = [list(b.point_ids[rows]), *xyz.T.tolist(), *result.points_sigma[rows].T.tolist(), list(b.point_role[rows])]
     xy = coordinate_format(b.block)
-    return _csv(["point", "x", "y", "z", "sigma_x", "sigma_y", "sigma_z", "role"], cols,
-                ["s", xy, xy] + ["%.4f"] * 4 + ["s"])
+    return csv_text(["point", "x", "y", "z", "sigma_x", "sigma_y", "sigma_z", "role"], cols,
+                    ["s", xy, xy] + ["%.4f"] * 4 + ["s"])
+
+
+def image_point_w(result) -> np.ndarray:
+    """One w-test statistic per image point of ``result.w`` (n, 2): that of its coordinate with
+    the larger |w| (residuals.csv's ``w``)."""
+    return result.w[np.arange(len(result.w)), np.nanargmax(np.abs(np.nan_to_num(result.w, nan=0.0)), axis=1)]
 
 
 def residuals_csv(result: BundleResult) -> str:
@@ -197,14 +228,14 @@ def residuals_csv(result: BundleResult) -> str:
         if snooping:
             if result.w is not None and result.redundancy_numbers is not None:
                 # One w and one redundancy per image point: its larger |w| component, its mean redundancy.
-                w = result.w[np.arange(len(result.w)), np.nanargmax(np.abs(np.nan_to_num(result.w, nan=0.0)), axis=1)]
+                w = image_point_w(result)
                 cols += [np.where(result.observation_active, w, np.nan).tolist(),
                          result.redundancy_numbers.mean(axis=1).tolist()]
             else:
                 cols += [[np.nan] * len(v), [np.nan] * len(v)]
         if result.robust_weights is not None:
             cols.append(result.robust_weights.tolist())
-    return _csv(header, with_satellite_rows(result, header, cols), formats)
+    return csv_text(header, with_satellite_rows(result, header, cols), formats)
 
 
 def cameras_toml(result: BundleResult) -> str:
@@ -379,9 +410,9 @@ def result_files(result: BundleResult) -> dict:
     return {
         "report.json": json.dumps(report, indent=2) + "\n",
         "report.txt": report_text(result, report),
-        "images.csv": images_csv(result),
+        "images.csv": frame_images_csv(result.bundle.block, result),
         # No pushbroom strips in a frame block: the trajectory table has its header only.
-        "trajectory.csv": "strip,time,x,y,z,omega,phi,kappa,sigma_x,sigma_y,sigma_z,sigma_omega,sigma_phi,sigma_kappa\n",
+        "trajectory.csv": "strip,time," + ",".join(EO_HEADER) + "\n",
         "points.csv": points_csv(result),
         "residuals.csv": residuals_csv(result),
         "cameras.toml": cameras_toml(result),
