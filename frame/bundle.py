@@ -31,7 +31,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .adjustment.covariance import MAX_DENSE_REDUCED, cofactors
-from .adjustment.manifolds import Euclidean, PoseOPK
+from .adjustment.manifolds import Euclidean, PositionRotation
 from .adjustment.normal_equations import Linearization, NormalEquationStructure
 from .adjustment.priors import euclidean_prior_kind, pose_prior_kind
 from .adjustment.problem import ParameterSet, Problem, ResidualGroup
@@ -118,7 +118,7 @@ class FrameBundle:
 class FrameImages(ImageComponent):
     """The frame images of a block as a component (:mod:`frame.components`).
 
-    Parameter sets ``interior`` (f, x0, y0 per camera), ``eo`` (PoseOPK per image) and, with
+    Parameter sets ``interior`` (f, x0, y0 per camera), ``eo`` (PositionRotation per image) and, with
     additional parameters, ``self_calibration``; groups ``image_points`` (P1), ``eo_observations``
     (P2), ``interior_observations`` and ``self_calibration_observations`` (module docstring).
 
@@ -202,9 +202,9 @@ class FrameImages(ImageComponent):
         attitude_prior = np.where(attitude_sigma > 0, attitude_sigma, np.inf)
         attitude_prior = np.where((attitude_sigma == 0) & ~attitude_fixed[:, None], NEAR_FIXED_ANGLE_RAD, attitude_prior)
         eo_free = np.hstack([position_free, np.repeat(~attitude_fixed[:, None], 3, axis=1)])
-        self.eo_values = PoseOPK.from_opk(images.position, images.opk_rad)
+        self.eo_values = PositionRotation.from_opk(images.position, images.opk_rad)
         self.eo_prior = np.hstack([position_prior, attitude_prior])
-        problem.add_parameter_set(ParameterSet("eo", PoseOPK(), self.eo_values, eo_free, ids=list(images.ids)))
+        problem.add_parameter_set(ParameterSet("eo", PositionRotation(), self.eo_values, eo_free, ids=list(images.ids)))
 
     def intersection_rays(self):
         return IntersectionRays(
@@ -691,7 +691,7 @@ def _frame_results(bundle: FrameBundle, structure, q, s0: float, lin) -> dict:
     image_group = problem.residual_groups[group_index]
     eo = problem.parameter_sets["eo"]
     interior = problem.parameter_sets["interior"]
-    position, opk = PoseOPK.to_opk(eo.values)
+    position, opk = PositionRotation.to_opk(eo.values)
     eo_sigma = np.full((len(eo), 6), np.nan)
     interior_sigma = np.full((len(interior), 3), np.nan)
     w = r = None

@@ -12,7 +12,7 @@ pose, interior, the camera's additional-parameter block and point, and dx, dy ar
 expression (:mod:`frame.self_calibration`) at the measured coordinates.  One kind serves a block
 whose cameras use different sets: the data of each observation carry its camera's format
 (b_x, b_y) and a one-hot selector of its set, so dx = sum_k s_k dx_k(p[:n_k]).  Inputs: the
-exterior orientation (:class:`frame.adjustment.manifolds.PoseOPK`), the interior orientation
+exterior orientation (:class:`frame.adjustment.manifolds.PositionRotation`), the interior orientation
 (f, x0, y0) in mm, the additional parameters (internal, padded to the largest set) and the
 point (X, Y, Z) in metres.
 """
@@ -20,7 +20,7 @@ point (X, Y, Z) in metres.
 from __future__ import annotations
 
 from . import collinearity
-from .adjustment.manifolds import Euclidean, PoseOPK, rotation_sx
+from .adjustment.manifolds import Euclidean, PositionRotation, rotation_sx
 from .adjustment.problem import ResidualKind, residual_kind
 from .self_calibration.base import GEOMETRY_SIZE, selected_correction_sx
 
@@ -44,7 +44,7 @@ def frame_collinearity_kind() -> ResidualKind:
 
     return residual_kind(
         ("frame_collinearity",),
-        lambda: ResidualKind("frame_collinearity", [PoseOPK(), Euclidean(3), Euclidean(3)], 2, residual),
+        lambda: ResidualKind("frame_collinearity", [PositionRotation(), Euclidean(3), Euclidean(3)], 2, residual),
     )
 
 
@@ -81,6 +81,7 @@ def frame_collinearity_ap_kind(models, n_parameters: int) -> ResidualKind:
     return residual_kind(
         key,
         lambda: ResidualKind(
-            name, [PoseOPK(), Euclidean(3), Euclidean(int(n_parameters)), Euclidean(3)], ap_data_size(models), residual
+            name, [PositionRotation(), Euclidean(3), Euclidean(int(n_parameters)), Euclidean(3)], ap_data_size(models),
+            residual,
         ),
     )

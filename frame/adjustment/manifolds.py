@@ -17,7 +17,7 @@ import numpy as np
 from ..rotation import (opk_from_rotation, rotation_from_elements_sx, rotation_from_rotvec, rotation_from_rotvec_sx,
                         rotation_matrix)
 
-__all__ = ["Manifold", "Euclidean", "PoseOPK"]
+__all__ = ["Manifold", "Euclidean", "PositionRotation"]
 
 
 class Manifold:
@@ -51,10 +51,11 @@ class Euclidean(Manifold):
         return x + d
 
 
-class PoseOPK(Manifold):
-    """Exterior orientation: position X_c (m) and the object-to-image rotation M.
+class PositionRotation(Manifold):
+    """Exterior orientation: position X_c (m) and the object-to-image rotation matrix M itself.
 
-    Ambient (12): X_c, Y_c, Z_c, then M row-major (m11, m12, ..., m33).
+    No angles are stored (omega, phi, kappa are only how EO is read in and written out:
+    :meth:`from_opk`, :meth:`to_opk`).  Ambient (12): X_c, Y_c, Z_c, then M row-major (m11, m12, ..., m33).
     Tangent (6): position increment (m), then rotation vector d (rad) with M_new = exp([d]x) M.
     """
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from .manifolds import Euclidean, PoseOPK, rotation_sx
+from .manifolds import Euclidean, PositionRotation, rotation_sx
 from .problem import ResidualKind, residual_kind
 
 __all__ = ["euclidean_prior_kind", "pose_prior_kind", "opk_sx"]
@@ -49,4 +49,4 @@ def pose_prior_kind() -> ResidualKind:
         angles = opk_sx(rotation_sx(pose))
         return ca.vertcat(pose[0:3] - data[0:3], _wrap(angles - data[3:6]))
 
-    return residual_kind(("prior_pose",), lambda: ResidualKind("prior_pose_opk", [PoseOPK()], 6, residual))
+    return residual_kind(("prior_pose",), lambda: ResidualKind("prior_pose_opk", [PositionRotation()], 6, residual))

@@ -1,6 +1,6 @@
 """A BAL problem as a problem of the adjustment core, and the way back to BAL camera vectors.
 
-Parameter sets: ``cameras`` (one exterior orientation per camera, :class:`PoseOPK`),
+Parameter sets: ``cameras`` (one exterior orientation per camera, :class:`PositionRotation`),
 ``intrinsics`` (f, k1, k2 per camera), ``points`` (eliminated by the Schur complement).  One
 residual group ``bal_observations`` with unit sigma, so the solver's cost
 1/2 sum |predicted - measured|^2 (px^2) is the cost BAL solvers report.  Nothing is fixed: the
@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..adjustment.manifolds import Euclidean, PoseOPK
+from ..adjustment.manifolds import Euclidean, PositionRotation
 from ..adjustment.problem import ParameterSet, Problem, ResidualGroup
 from ..errors import InputError, ProjectFormatError
 from ..rotation import rotation_from_rotvec, rotvec_from_rotation
@@ -38,7 +38,7 @@ class BalProblem:
 
 
 def pose_from_bal(cameras: np.ndarray) -> np.ndarray:
-    """PoseOPK ambient values (n, 12) of BAL cameras (n, 9): M = R(a), X_c = -R^T t."""
+    """PositionRotation ambient values (n, 12) of BAL cameras (n, 9): M = R(a), X_c = -R^T t."""
     cameras = np.asarray(cameras, dtype=float).reshape(-1, 9)
     rotation = rotation_from_rotvec(cameras[:, 0:3])
     centre = -np.einsum("nji,nj->ni", rotation, cameras[:, 3:6])
@@ -46,7 +46,7 @@ def pose_from_bal(cameras: np.ndarray) -> np.ndarray:
 
 
 def bal_from_pose(pose: np.ndarray, intrinsics: np.ndarray) -> np.ndarray:
-    """BAL camera vectors (n, 9) of PoseOPK values (n, 12) and intrinsics (n, 3): t = -M X_c."""
+    """BAL camera vectors (n, 9) of PositionRotation values (n, 12) and intrinsics (n, 3): t = -M X_c."""
     pose = np.asarray(pose, dtype=float).reshape(-1, 12)
     rotation = pose[:, 3:12].reshape(-1, 3, 3)
     translation = -np.einsum("nij,nj->ni", rotation, pose[:, 0:3])
@@ -62,7 +62,7 @@ def build_bal_problem(data: BalData) -> BalProblem:
         The start cannot be adjusted: :func:`check_start`.
     """
     problem = Problem()
-    problem.add_parameter_set(ParameterSet("cameras", PoseOPK(), pose_from_bal(data.cameras)))
+    problem.add_parameter_set(ParameterSet("cameras", PositionRotation(), pose_from_bal(data.cameras)))
     problem.add_parameter_set(ParameterSet("intrinsics", Euclidean(3), data.cameras[:, 6:9]))
     problem.add_parameter_set(ParameterSet("points", Euclidean(3), data.points, eliminate=True))
     problem.add_residual_group(

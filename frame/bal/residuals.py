@@ -5,20 +5,20 @@ BAL (Snavely) camera, with rotation R = exp([a]x) of the angle-axis vector a and
     P = R X + t,    p = -P[:2] / P[2],    r = 1 + k1 |p|^2 + k2 |p|^4,    predicted = f r p
 
 The camera looks down its -z axis, as the photogrammetric camera of the course chapter does, so
-the BAL pose is the core's exterior orientation (:class:`frame.adjustment.manifolds.PoseOPK`)
+the BAL pose is the core's exterior orientation (:class:`frame.adjustment.manifolds.PositionRotation`)
 with
 
     M = R,    X_c = -R^T t        (P = R X + t = M (X - X_c)),
 
 and p = -(U, V) / W is the collinearity ratio with unit principal distance and the principal
 point at the origin.  The BAL image axes are the photogrammetric ones (x right, y up); the
-residual is predicted - measured in pixels.  Inputs: pose (PoseOPK, 12 ambient / 6 tangent),
+residual is predicted - measured in pixels.  Inputs: pose (PositionRotation, 12 ambient / 6 tangent),
 intrinsics (f in px, k1, k2) and the point (X, Y, Z); data: the measured (x, y) in px.
 """
 
 from __future__ import annotations
 
-from ..adjustment.manifolds import Euclidean, PoseOPK, rotation_sx
+from ..adjustment.manifolds import Euclidean, PositionRotation, rotation_sx
 from ..adjustment.problem import ResidualKind, residual_kind
 
 __all__ = ["bal_projection_sx", "bal_projection_kind"]
@@ -43,5 +43,5 @@ def bal_projection_kind() -> ResidualKind:
 
     return residual_kind(
         ("bal_projection",),
-        lambda: ResidualKind("bal_projection", [PoseOPK(), Euclidean(3), Euclidean(3)], 2, residual),
+        lambda: ResidualKind("bal_projection", [PositionRotation(), Euclidean(3), Euclidean(3)], 2, residual),
     )

@@ -18,7 +18,7 @@ A :class:`.block.LinescanBlock` becomes one :class:`frame.adjustment.problem.Pro
   ``linescan_collinearity_cal`` for the image points, and the weighted parameters as the groups
   ``line_calibration_observations`` and ``sensor_calibration_observations``; their analysis
   (t-values, correlations, recommendation) is :func:`frame.self_calibration.analysis.self_calibration_analysis`;
-- with frame images (``block.frame``): ``eo`` (PoseOPK), ``interior``, ``image_points`` (the
+- with frame images (``block.frame``): ``eo`` (PositionRotation), ``interior``, ``image_points`` (the
   frame collinearity kind) and ``eo_observations`` exactly as :mod:`frame.bundle` builds them.
 
 Solving, data snooping (:func:`frame.bundle.data_snooping`), robust reweighting, covariances and
@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from frame.adjustment.covariance import MAX_DENSE_REDUCED, cofactors
-from frame.adjustment.manifolds import Euclidean, PoseOPK
+from frame.adjustment.manifolds import Euclidean, PositionRotation
 from frame.adjustment.priors import euclidean_prior_kind
 from frame.adjustment.problem import ParameterSet, Problem, ResidualGroup
 from frame.adjustment.reliability import redundancy_numbers, w_statistics
@@ -569,7 +569,7 @@ def adjust_linescan_block(block, options: BundleOptions | None = None, bundle: L
         dropped_points=[{"point": d["point"], "reason": d["reason"]} for d in dropped], components=extra)
     if frame_index is not None:
         eo = problem.parameter_sets["eo"]
-        result.eo_position, result.eo_opk_rad = PoseOPK.to_opk(eo.values)
+        result.eo_position, result.eo_opk_rad = PositionRotation.to_opk(eo.values)
         result.eo_sigma = np.full((len(eo), 6), np.nan)
         interior = problem.parameter_sets["interior"]
         result.interior = interior.values.copy()

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from frame.adjustment.manifolds import Euclidean, PoseOPK
+from frame.adjustment.manifolds import Euclidean, PositionRotation
 from frame.adjustment.priors import euclidean_prior_kind, pose_prior_kind
 from frame.bundle_residuals import frame_collinearity_kind
 from frame.rotation import rotation_from_rotvec, rotation_matrix
@@ -36,7 +36,7 @@ def random_frame_configuration(rng, n):
     opk = np.column_stack(
         [np.radians(rng.uniform(-10, 10, n)), np.radians(rng.uniform(-10, 10, n)), rng.uniform(-np.pi, np.pi, n)]
     )
-    pose = PoseOPK.from_opk(position, opk)
+    pose = PositionRotation.from_opk(position, opk)
     interior = np.column_stack([rng.uniform(50, 150, n), rng.uniform(-0.2, 0.2, n), rng.uniform(-0.2, 0.2, n)])
     xy = rng.uniform(-70, 70, (n, 2))
     m = pose[:, 3:12].reshape(-1, 3, 3)
@@ -77,7 +77,7 @@ def _pose_prior_case(rng, n, kappa):
     opk = np.column_stack([np.radians(rng.uniform(-10, 10, n)), np.radians(rng.uniform(-10, 10, n)), kappa])
     observed_position = position + rng.normal(scale=0.05, size=(n, 3))
     observed_opk = opk + np.radians(rng.normal(scale=0.01, size=(n, 3)))
-    return PoseOPK.from_opk(position, opk), np.hstack([observed_position, observed_opk])
+    return PositionRotation.from_opk(position, opk), np.hstack([observed_position, observed_opk])
 
 
 @pytest.mark.parametrize("where", ["any_kappa", "kappa_near_plus_180", "kappa_near_minus_180"])
@@ -117,7 +117,7 @@ def test_pose_prior_wraps_observed_angles_across_180_degrees(rng):
 def test_pose_prior_residual_at_the_observed_values_is_zero(rng):
     n = 30
     pose, data = _pose_prior_case(rng, n, rng.uniform(-np.pi, np.pi, n))
-    position, opk = PoseOPK.to_opk(pose)
+    position, opk = PositionRotation.to_opk(pose)
     residual, _ = pose_prior_kind().evaluate([pose], np.hstack([position, opk]))
     np.testing.assert_allclose(residual, 0.0, atol=1e-12)
     # and r = x - x_obs for a known offset
@@ -147,9 +147,9 @@ def _random_poses(rng, n):
 
 def test_pose_plus_is_the_left_rotation_vector_update(rng):
     n = 100
-    x = PoseOPK.from_opk(*_random_poses(rng, n))
+    x = PositionRotation.from_opk(*_random_poses(rng, n))
     d = np.hstack([rng.normal(scale=10.0, size=(n, 3)), rng.normal(scale=0.5, size=(n, 3))])
-    out = PoseOPK().plus(x, d)
+    out = PositionRotation().plus(x, d)
     np.testing.assert_allclose(out[:, 0:3], x[:, 0:3] + d[:, 0:3], rtol=0, atol=1e-12)
     m = x[:, 3:12].reshape(-1, 3, 3)
     expected = rotation_from_rotvec(d[:, 3:6]) @ m
@@ -167,11 +167,11 @@ def test_pose_plus_is_the_left_rotation_vector_update(rng):
 
 def test_symbolic_and_numeric_plus_agree_to_first_order(rng):
     """plus_sx (differentiated by the core) and plus (applied by the solver) are the same update."""
-    manifold = PoseOPK()
+    manifold = PositionRotation()
     xs, ds = ca.SX.sym("x", 12), ca.SX.sym("d", 6)
     plus_sx = ca.Function("plus", [xs, ds], [manifold.plus_sx(xs, ds)])
     derivative_sx = ca.Function("dplus", [xs], [ca.substitute(ca.jacobian(manifold.plus_sx(xs, ds), ds), ds, ca.DM.zeros(6))])
-    x = PoseOPK.from_opk(*_random_poses(rng, 10))
+    x = PositionRotation.from_opk(*_random_poses(rng, 10))
     for row in x:
         np.testing.assert_allclose(np.asarray(plus_sx(row, np.zeros(6))).ravel(), row, atol=1e-15)
         symbolic = np.asarray(derivative_sx(row))
@@ -187,7 +187,7 @@ def test_symbolic_and_numeric_plus_agree_to_first_order(rng):
 def test_from_opk_and_to_opk_round_trip(rng):
     n = 500
     position, opk = _random_poses(rng, n)
-    ambient = PoseOPK.from_opk(position, opk)
+    ambient = PositionRotation.from_opk(position, opk)
     assert ambient.shape == (n, 12)
     np.testing.assert_array_equal(ambient[:, 0:3], position)
     np.testing.assert_allclose(ambient[:, 3:12].reshape(-1, 3, 3), rotation_matrix(*opk.T), atol=0)
@@ -195,16 +195,16 @@ def test_from_opk_and_to_opk_round_trip(rng):
     np.testing.assert_allclose(
         ambient[:, 3:12].reshape(-1, 3, 3), Rotation.from_euler("XYZ", opk).as_matrix().transpose(0, 2, 1), atol=1e-14
     )
-    back_position, back_opk = PoseOPK.to_opk(ambient)
+    back_position, back_opk = PositionRotation.to_opk(ambient)
     np.testing.assert_array_equal(back_position, position)
     np.testing.assert_allclose(np.angle(np.exp(1j * (back_opk - opk))), 0.0, atol=1e-12)
     # and from any rotation: ambient -> opk -> ambient
     m = Rotation.random(n, random_state=7).as_matrix()
     ambient = np.hstack([position, m.reshape(-1, 9)])
-    again = PoseOPK.from_opk(*PoseOPK.to_opk(ambient))
+    again = PositionRotation.from_opk(*PositionRotation.to_opk(ambient))
     np.testing.assert_allclose(again, ambient, rtol=0, atol=1e-12)
     # a single pose as flat arrays
-    assert PoseOPK.from_opk([1.0, 2.0, 3.0], [0.1, 0.2, 0.3]).shape == (1, 12)
+    assert PositionRotation.from_opk([1.0, 2.0, 3.0], [0.1, 0.2, 0.3]).shape == (1, 12)
 
 
 def test_euclidean_plus():

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from frame.adjustment.linear_solvers import factorize
-from frame.adjustment.manifolds import PoseOPK
+from frame.adjustment.manifolds import PositionRotation
 from frame.adjustment.normal_equations import Linearization, NormalEquationStructure, ReducedSystem
 from frame.adjustment.problem import ResidualGroup, ResidualKind
 
@@ -21,7 +21,8 @@ from frame.adjustment.problem import ResidualGroup, ResidualKind
 def _baseline_kind():
     """A residual with two inputs from the same set: r = X_c(a) - X_c(b) - baseline."""
     return ResidualKind(
-        "test_baseline", [PoseOPK(), PoseOPK()], 3, lambda blocks, data: blocks[0][0:3] - blocks[1][0:3] - data
+        "test_baseline", [PositionRotation(), PositionRotation()], 3,
+        lambda blocks, data: blocks[0][0:3] - blocks[1][0:3] - data,
     )
 
 

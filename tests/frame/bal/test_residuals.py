@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from frame.adjustment.manifolds import Euclidean, PoseOPK
+from frame.adjustment.manifolds import Euclidean, PositionRotation
 from frame.bal import bal_projection_kind, simulate_bal
 from frame.bal.problem import bal_from_pose, pose_from_bal
 
@@ -56,7 +56,7 @@ def test_jacobians_against_finite_differences():
     data = np.zeros((len(points), 2))
     values = [pose, intrinsics, points]
     _, jacobians = kind.evaluate(values, data)
-    manifolds = [PoseOPK(), Euclidean(3), Euclidean(3)]
+    manifolds = [PositionRotation(), Euclidean(3), Euclidean(3)]
     for position, manifold in enumerate(manifolds):
         for k in range(manifold.tangent_dim):
             step = np.zeros((len(points), manifold.tangent_dim))

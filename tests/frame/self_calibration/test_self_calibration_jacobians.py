@@ -7,7 +7,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from frame.adjustment.manifolds import PoseOPK
+from frame.adjustment.manifolds import PositionRotation
 from frame.bundle_residuals import frame_collinearity_ap_kind
 from frame.self_calibration import FocalPlaneGeometry, model_for
 
@@ -59,7 +59,7 @@ def test_collinearity_kind_with_two_sets_jacobians_and_value():
     n = 40
     position = np.column_stack([rng.uniform(-500, 500, (n, 2)), rng.uniform(900, 1100, n)])
     opk = np.column_stack([np.radians(rng.uniform(-5, 5, (n, 2))), rng.uniform(-np.pi, np.pi, n)])
-    pose = PoseOPK.from_opk(position, opk)
+    pose = PositionRotation.from_opk(position, opk)
     interior = np.column_stack([rng.uniform(100, 130, n), rng.uniform(-0.1, 0.1, (n, 2))])
     xy = rng.uniform([-40, -80], [40, 80], (n, 2))
     m = pose[:, 3:12].reshape(-1, 3, 3)
