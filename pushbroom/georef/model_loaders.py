@@ -42,7 +42,7 @@ def load_linescan(config: dict, path):
         s["id"], s["focal_length"], s["pixel_size"], s["detectors"], s["line_period"],
         [CcdLine(line["id"], line["x"], line["y_offset"])], tuple(s["principal_point"])))
     trajectory = read_trajectory_samples(_file(values["trajectory"], at.key("trajectory")), strip=values["strip"],
-                                         order=values["interpolation_order"])
+                                         degree=values["interpolation_order"])
     if values["boresight"] is not None:
         trajectory = BoresightTrajectory(trajectory, rotation_matrix(*np.radians(values["boresight"])))
     return at.key("crs").checked(lambda: LineScanSensor(sensor, line["id"], values["time0"], trajectory,

@@ -28,8 +28,9 @@ class TrajectorySettings:
         gnss_imu, orientation_fixes: estimate 3 misalignment angles per sensor.
     fix_interval : float
         orientation_fixes: seconds between fixes.
-    interpolation_order : int
-        Lagrange order of the fixes and of the GNSS/IMU samples.
+    interpolation_degree : int
+        Degree of the Lagrange polynomials through the fixes and the GNSS/IMU samples (3: cubic
+        through 4 of them); the project key ``interpolation_order``.
     fix_position_sigma, fix_attitude_sigma_rad : float
         orientation_fixes: GNSS/IMU accuracy, the weight of f_k = 0.
     smoothness_position_sigma, smoothness_attitude_sigma_rad : float
@@ -42,7 +43,7 @@ class TrajectorySettings:
     attitude_degree: int = -1
     boresight: bool = True
     fix_interval: float = 2.0
-    interpolation_order: int = 3
+    interpolation_degree: int = 3
     fix_position_sigma: float = 0.1
     fix_attitude_sigma_rad: float = float(np.radians(0.005))
     smoothness_position_sigma: float = 0.02

@@ -72,7 +72,7 @@ def make_trajectory_model(settings, strips, sensor_ids):
                                  settings.boresight)
     if settings.model == "orientation_fixes":
         return OrientationFixesTrajectory(
-            strips, sensor_ids, settings.fix_interval, settings.interpolation_order, settings.boresight,
+            strips, sensor_ids, settings.fix_interval, settings.interpolation_degree, settings.boresight,
             settings.fix_position_sigma, settings.fix_attitude_sigma_rad, settings.smoothness_position_sigma,
             settings.smoothness_attitude_sigma_rad)
     raise InputError(f"trajectory model: expected 'polynomial', 'gnss_imu' or 'orientation_fixes', found {settings.model!r}")

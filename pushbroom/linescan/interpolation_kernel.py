@@ -15,18 +15,18 @@ import numpy as np
 
 from frame.native import I64, INT, PTR, load_kernel
 
-__all__ = ["MAX_ORDER", "interpolate_pose"]
+__all__ = ["MAX_DEGREE", "interpolate_pose"]
 
-MAX_ORDER = 15
+MAX_DEGREE = 15
 
 _SOURCE = r"""
 #include <math.h>
 typedef long long i64;
 
 void pose(i64 n, const double* t, i64 n_samples, const double* times, const double* positions,
-          const double* relative, const double* rotations, const double* inverse, int order,
+          const double* relative, const double* rotations, const double* inverse, int degree,
           double* out_position, double* out_rotation) {
-  const int m = order + 1;
+  const int m = degree + 1;
   for (i64 i = 0; i < n; ++i) {
     const double ti = t[i];
     i64 k;
@@ -40,15 +40,15 @@ void pose(i64 n, const double* t, i64 n_samples, const double* times, const doub
     i64 interval = k - 1;
     if (interval < 0) interval = 0;
     if (interval > n_samples - 2) interval = n_samples - 2;
-    i64 s = interval - (order - 1) / 2;
+    i64 s = interval - (degree - 1) / 2;
     if (s < 0) s = 0;
-    if (s > n_samples - order - 1) s = n_samples - order - 1;
+    if (s > n_samples - degree - 1) s = n_samples - degree - 1;
     double diff[16], prefix[16], suffix[16], w[16];
     for (int j = 0; j < m; ++j) diff[j] = ti - times[s + j];
     prefix[0] = 1.0;
-    for (int j = 0; j < order; ++j) prefix[j + 1] = prefix[j] * diff[j];
-    suffix[order] = 1.0;
-    for (int j = order; j > 0; --j) suffix[j - 1] = suffix[j] * diff[j];
+    for (int j = 0; j < degree; ++j) prefix[j + 1] = prefix[j] * diff[j];
+    suffix[degree] = 1.0;
+    for (int j = degree; j > 0; --j) suffix[j - 1] = suffix[j] * diff[j];
     const double* inv = inverse + s * m;
     for (int j = 0; j < m; ++j) w[j] = prefix[j] * suffix[j] * inv[j];
     const double* rel = relative + s * m * 3;
@@ -87,14 +87,14 @@ void pose(i64 n, const double* t, i64 n_samples, const double* times, const doub
 _ARGTYPES = [I64, PTR, I64, PTR, PTR, PTR, PTR, PTR, INT, PTR, PTR]
 
 
-def interpolate_pose(times_s, positions_m, relative_rotvec, rotations, inverse_denominators, order, t):
+def interpolate_pose(times_s, positions_m, relative_rotvec, rotations, inverse_denominators, degree, t):
     """Positions (n, 3) and rotations (n, 3, 3) at times t (n,), or None without the compiled kernel.
 
     Arrays as held by :class:`.interpolation.SampledTrajectory` (C-contiguous float64): sample
-    times (s,), positions (s, 3), relative rotation vectors (s - order, order + 1, 3), rotations
-    (s, 3, 3) and inverse Lagrange denominators (s - order, order + 1).
+    times (s,), positions (s, 3), relative rotation vectors (s - degree, degree + 1, 3), rotations
+    (s, 3, 3) and inverse Lagrange denominators (s - degree, degree + 1).
     """
-    if order > MAX_ORDER or order < 1:
+    if degree > MAX_DEGREE or degree < 1:
         return None
     kernel = load_kernel(_SOURCE, "linescan_interpolate_pose", "pose", _ARGTYPES)
     if kernel is None:
@@ -107,6 +107,6 @@ def interpolate_pose(times_s, positions_m, relative_rotvec, rotations, inverse_d
     position = np.empty((n, 3))
     rotation = np.empty((n, 3, 3))
     kernel(n, t.ctypes.data, len(times_s), times_s.ctypes.data, positions_m.ctypes.data,
-           relative_rotvec.ctypes.data, rotations.ctypes.data, inverse_denominators.ctypes.data, int(order),
+           relative_rotvec.ctypes.data, rotations.ctypes.data, inverse_denominators.ctypes.data, int(degree),
            position.ctypes.data, rotation.ctypes.data)
     return position, rotation

@@ -3,7 +3,8 @@
 Fixes (orientation images) sit every ``fix_interval`` seconds from the strip's first sample,
 T_k = t_first + k * fix_interval, k = 0..K with T_K >= t_last.  Each fix holds six corrections
 f_k = (dX, dY, dZ, domega, dphi, dkappa) (m, rad); at time t they are interpolated by Lagrange
-polynomials of ``order`` through the order + 1 fixes around t,
+polynomials of ``degree`` (the project key ``interpolation_order``) through the degree + 1
+fixes around t,
 
     c(t) = sum_j w_j(t) f_{s+j},
 
@@ -46,33 +47,33 @@ def fix_difference_kind() -> ResidualKind:
 
 
 class OrientationFixesTrajectory(TrajectoryModel):
-    """Corrections at orientation fixes every ``fix_interval`` s, Lagrange of ``order`` between them."""
+    """Corrections at orientation fixes every ``fix_interval`` s, Lagrange of ``degree`` between them."""
 
-    def __init__(self, strips, sensor_ids, fix_interval: float = 2.0, order: int = 3, boresight: bool = True,
+    def __init__(self, strips, sensor_ids, fix_interval: float = 2.0, degree: int = 3, boresight: bool = True,
                  fix_position_sigma: float = 0.1, fix_attitude_sigma: float = np.radians(0.005),
                  smoothness_position_sigma: float = 0.02, smoothness_attitude_sigma: float = np.radians(0.0005)):
         super().__init__(strips, sensor_ids)
         if not (np.isfinite(fix_interval) and fix_interval > 0):
             raise InputError(f"orientation_fixes: fix_interval must be a positive number of seconds, found {fix_interval!r}")
-        if int(order) != order or order < 1:
-            raise InputError(f"orientation_fixes: interpolation_order must be an integer >= 1, found {order!r}")
+        if int(degree) != degree or degree < 1:
+            raise InputError(f"orientation_fixes: the interpolation degree must be an integer >= 1, found {degree!r}")
         for name, value in (("fix_position_sigma", fix_position_sigma), ("fix_attitude_sigma", fix_attitude_sigma),
                             ("smoothness_position_sigma", smoothness_position_sigma),
                             ("smoothness_attitude_sigma", smoothness_attitude_sigma)):
             if not (np.isfinite(value) and value > 0):
                 raise InputError(f"orientation_fixes: {name} must be a positive number, found {value!r}")
         self.fix_interval = float(fix_interval)
-        self.order = int(order)
+        self.degree = int(degree)
         self.estimate_boresight = bool(boresight)
         self.prior_sigma = np.array([fix_position_sigma] * 3 + [fix_attitude_sigma] * 3)
         self.smoothness_sigma = np.array([smoothness_position_sigma] * 3 + [smoothness_attitude_sigma] * 3)
-        self.key = ("orientation_fixes", self.order)
-        self.n_pose_data = 12 + self.order + 1
+        self.key = ("orientation_fixes", self.degree)
+        self.n_pose_data = 12 + self.degree + 1
         self.fix_count = []
         self.fix_offset = np.zeros(len(self.strips) + 1, dtype=np.int64)
         for s, strip in enumerate(self.strips):
             span = strip.times_s[-1] - strip.times_s[0]
-            count = max(int(np.ceil(span / self.fix_interval - 1e-9)) + 1, self.order + 1)
+            count = max(int(np.ceil(span / self.fix_interval - 1e-9)) + 1, self.degree + 1)
             self.fix_count.append(count)
             self.fix_offset[s + 1] = self.fix_offset[s] + count
         self.fix_count = np.array(self.fix_count)
@@ -99,26 +100,26 @@ class OrientationFixesTrajectory(TrajectoryModel):
                                                  np.broadcast_to(self.smoothness_sigma, (len(first), 6))))
 
     def _window(self, strip_index, t):
-        """First fix (global index) and Lagrange weights (n, order + 1) for times t of one strip each."""
+        """First fix (global index) and Lagrange weights (n, degree + 1) for times t of one strip each."""
         strip_index = np.asarray(strip_index, dtype=np.int64)
         t0 = np.array([s.times_s[0] for s in self.strips])[strip_index]
         count = self.fix_count[strip_index]
         u = (np.asarray(t, dtype=float) - t0) / self.fix_interval
         interval = np.clip(np.floor(u).astype(np.int64), 0, count - 2)
-        start = np.clip(interval - (self.order - 1) // 2, 0, count - self.order - 1)
-        weights = lagrange_weights_uniform(u - start, self.order)
+        start = np.clip(interval - (self.degree - 1) // 2, 0, count - self.degree - 1)
+        weights = lagrange_weights_uniform(u - start, self.degree)
         return self.fix_offset[strip_index] + start, weights
 
     def image_inputs(self, strip_index, t, base=None):
         strip_index = np.asarray(strip_index, dtype=np.int64)
         start, weights = self._window(strip_index, t)
         data = np.hstack([base_pose_data(self.strips, strip_index, t, base), weights])
-        m = self.order + 1
+        m = self.degree + 1
         return ([Euclidean(6)] * m + [Euclidean(3)], [SET] * m + [BORESIGHT_SET],
                 [start + j for j in range(m)] + [self.strip_sensor[strip_index]], data)
 
     def pose_sx(self, blocks, data):
-        m = self.order + 1
+        m = self.degree + 1
         correction = sum(data[12 + j] * blocks[j] for j in range(m))
         return compose_sx(data[0:12], correction[0:3], correction[3:6], blocks[m])
 

@@ -53,8 +53,8 @@ class Strip:
     sigma : ndarray (n, 6) or None
         Standard deviations of the samples (m, m, m, rad, rad, rad); nan where not given.
     images : dict of image id -> (line id, time0_s, rows or None)
-    interpolation_order : int
-        Lagrange order used to interpolate the samples.
+    interpolation_degree : int
+        Degree of the Lagrange polynomials that interpolate the samples.
     """
 
     id: str
@@ -64,7 +64,7 @@ class Strip:
     opk_rad: np.ndarray
     sigma: np.ndarray | None = None
     images: dict = field(default_factory=dict)
-    interpolation_order: int = 3
+    interpolation_degree: int = 3
 
     def __post_init__(self):
         self.times_s = np.asarray(self.times_s, dtype=float).ravel()
@@ -76,7 +76,7 @@ class Strip:
         if len(self.times_s) < 2:
             raise InputError(f"strip {self.id!r}: at least 2 trajectory samples are needed, found {len(self.times_s)}")
         self.samples = SampledTrajectory.from_opk(self.times_s, self.positions_m, self.opk_rad,
-                                                  min(self.interpolation_order, len(self.times_s) - 1))
+                                                  min(self.interpolation_degree, len(self.times_s) - 1))
         self.t_mid = 0.5 * (self.times_s[0] + self.times_s[-1])
         self.half_span = 0.5 * (self.times_s[-1] - self.times_s[0])
 

@@ -44,23 +44,24 @@ def window_denominators(sample_times: np.ndarray, degree: int) -> np.ndarray:
     return 1.0 / out
 
 
-def _weights(sample_times, t, start, points, inverse=None):
-    """Lagrange weights (n, points) of windows of ``points`` samples from ``start`` (prefix/suffix products)."""
-    diff = [t - np.take(sample_times, start + k) for k in range(points)]  # t - t_k
+def _weights(sample_times, t, start, n_samples, inverse=None):
+    """Lagrange weights (n, n_samples) of windows of ``n_samples`` samples (degree n_samples - 1) from
+    ``start`` (prefix/suffix products)."""
+    diff = [t - np.take(sample_times, start + k) for k in range(n_samples)]  # t - t_k
     prefix = [np.ones_like(t)]
-    for k in range(points - 1):
+    for k in range(n_samples - 1):
         prefix.append(prefix[-1] * diff[k])
     suffix = [np.ones_like(t)]
-    for k in range(points - 1, 0, -1):
+    for k in range(n_samples - 1, 0, -1):
         suffix.append(suffix[-1] * diff[k])
     suffix = suffix[::-1]
     if inverse is None:
-        inverse = np.ones((len(t), points))
-        for j in range(points):
-            for k in range(points):
+        inverse = np.ones((len(t), n_samples))
+        for j in range(n_samples):
+            for k in range(n_samples):
                 if k != j:
                     inverse[:, j] /= np.take(sample_times, start + j) - np.take(sample_times, start + k)
-    return np.stack([prefix[j] * suffix[j] * inverse[..., j] for j in range(points)], axis=-1)
+    return np.stack([prefix[j] * suffix[j] * inverse[..., j] for j in range(n_samples)], axis=-1)
 
 
 def lagrange_window(sample_times, t, degree: int, inverse_denominators=None, ends: str = "shift"):

@@ -95,7 +95,7 @@ def read_linescan_part(context) -> LinescanPart:
     images, lines = _read_strips(context.folder, sensors)
     if (context.folder / LINE_TIMES.file).exists():
         images.time_tables = _read_line_times(context.folder, images)
-    strips = _read_trajectory(context, images, trajectory.interpolation_order)
+    strips = _read_trajectory(context, images, trajectory.interpolation_degree)
     return LinescanPart(sensors, trajectory, images, strips, lines)
 
 
@@ -148,6 +148,8 @@ def _read_trajectory_settings(config: dict, at) -> TrajectorySettings:
     for key in ("fix_attitude_sigma", "smoothness_attitude_sigma"):
         if key in values:
             values[key + "_rad"] = float(np.radians(values.pop(key)))
+    if "interpolation_order" in values:  # the file's name of the Lagrange degree
+        values["interpolation_degree"] = values.pop("interpolation_order")
     return TrajectorySettings(**values)
 
 
@@ -207,7 +209,7 @@ def _read_line_times(folder, images: LineImageTable) -> dict:
     return out
 
 
-def _read_trajectory(context, images: LineImageTable, order: int) -> list:
+def _read_trajectory(context, images: LineImageTable, degree: int) -> list:
     """trajectory.csv; attitudes as omega,phi,kappa or roll,pitch,heading (:mod:`.navigation`)."""
     table = TRAJECTORY_CSV.read(context.folder)
     angle_names = TRAJECTORY_CSV.alternative(table)[:3]
@@ -228,10 +230,10 @@ def _read_trajectory(context, images: LineImageTable, order: int) -> list:
     strips = []
     for strip_id in dict.fromkeys(images.strip_ids.tolist()):
         rows = np.flatnonzero(strip_ids == strip_id)
-        needed = max(order + 1, 2)
+        needed = max(degree + 1, 2)
         if len(rows) < needed:
-            raise ProjectFormatError(f"expected at least {needed} samples of strip {strip_id!r} (Lagrange order "
-                                     f"{order}), found {len(rows)}", path=path)
+            raise ProjectFormatError(f"expected at least {needed} samples of strip {strip_id!r} (Lagrange degree "
+                                     f"{degree}: interpolation_order), found {len(rows)}", path=path)
         not_increasing = np.flatnonzero(np.diff(times[rows]) <= 0)
         if not_increasing.size:
             row = rows[not_increasing[0] + 1]
@@ -244,7 +246,7 @@ def _read_trajectory(context, images: LineImageTable, order: int) -> list:
         sensor = str(images.sensor_ids[sel][0])
         try:
             strips.append(Strip(strip_id, sensor, times[rows], position[rows], opk_rad[rows], sigma[rows],
-                                line_images, order))
+                                line_images, degree))
         except InputError as exc:
             raise ProjectFormatError(f"strip {strip_id!r}: {exc}", path=path) from None
     return strips

@@ -33,7 +33,7 @@ def linescan_toml(block) -> str:
         "adjustment": {"max_iterations": int(s.max_iterations), "robust": s.robust, "snooping": bool(s.snooping)},
         "trajectory": {"model": t.model, "degree": int(t.degree), "position_degree": int(t.position_degree),
                        "attitude_degree": int(t.attitude_degree), "boresight": bool(t.boresight),
-                       "fix_interval": float(t.fix_interval), "interpolation_order": int(t.interpolation_order)},
+                       "fix_interval": float(t.fix_interval), "interpolation_order": int(t.interpolation_degree)},
         "sensors": [_sensor_table(sensor) for sensor in block.sensors.values()],
     }
     return toml_text(document, "Pushbroom block (docs/project-format.md version 1)")

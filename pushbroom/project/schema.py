@@ -18,7 +18,7 @@ error, or would overflow the arithmetic):
 - pixel coordinates |v| <= 1e9 px, focal-plane lengths |v| <= 1e5 mm;
 - sigmas: 0 (fixed) or 1e-30 .. 1e6 in their unit, so that weights 1/sigma^2 stay below 1e60;
 - image sizes 1 .. 10^6 px (width, height, detectors), rows of a line image 1 .. 10^9;
-- polynomial degrees and Lagrange orders <= 20, self-calibration degrees <= 10 (880
+- polynomial degrees and Lagrange degrees (``interpolation_order``) <= 20, self-calibration degrees <= 10 (880
   parameters for ``fourier``), ``max_iterations`` <= 10^6.
 """
 

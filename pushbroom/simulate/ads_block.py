@@ -153,7 +153,7 @@ def simulate_ads_block(spec: AdsBlockSpec | None = None) -> SimulatedAdsBlock:
         opk = np.stack([np.radians(0.4) * wave[2], np.radians(0.4) * wave[3],
                         (0.0 if forward else np.pi) + np.radians(0.3) * wave[4]], axis=1)
         true_rotation = rotation_matrix(opk[:, 0], opk[:, 1], opk[:, 2])
-        truth = SampledTrajectory(times, position, true_rotation, order=3)
+        truth = SampledTrajectory(times, position, true_rotation, degree=3)
         truths.append(truth)
         # GNSS/IMU errors.
         sign = rng_gnss.choice([-1.0, 1.0], (2, 3))

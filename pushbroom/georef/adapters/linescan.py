@@ -73,7 +73,7 @@ class BoresightTrajectory:
         return position, self.dm @ rotation
 
 
-def read_trajectory_samples(path, strip=None, order=3, frame=None):
+def read_trajectory_samples(path, strip=None, degree=3, frame=None):
     """A :class:`~pushbroom.linescan.SampledTrajectory` from a trajectory CSV (docs/project-format.md).
 
     Columns ``time,x,y,z,omega,phi,kappa`` (s, m, degrees; optional ``strip`` and sigma columns,
@@ -88,8 +88,8 @@ def read_trajectory_samples(path, strip=None, order=3, frame=None):
     path : str or Path
     strip : str, optional
         Keep the rows of this strip (needs the ``strip`` column).
-    order : int
-        Lagrange order of the interpolation.
+    degree : int
+        Degree of the Lagrange interpolation (the model file's ``interpolation_order``).
 
     Raises
     ------
@@ -114,8 +114,8 @@ def read_trajectory_samples(path, strip=None, order=3, frame=None):
     if bad.size:
         raise table.error(f"expected the sample times to increase strictly, found {times[bad[0] + 1]!r} after "
                           f"{times[bad[0]]!r}", rows[bad[0] + 1], "time")
-    if len(rows) < order + 1:
-        raise ProjectFormatError(f"expected at least {order + 1} samples (Lagrange order {order}), found {len(rows)}",
+    if len(rows) < degree + 1:
+        raise ProjectFormatError(f"expected at least {degree + 1} samples (Lagrange degree {degree}), found {len(rows)}",
                                  path=path)
     eo = np.column_stack([TRAJECTORY_SAMPLES.values(table, c)[rows] for c in EO_COLUMNS])
     position, opk = eo[:, :3], np.radians(eo[:, 3:])
@@ -123,7 +123,7 @@ def read_trajectory_samples(path, strip=None, order=3, frame=None):
         from ...geodesy.attitude import map_opk_to_enu_opk
 
         position, opk = frame.to_frame(eo[:, :3]), map_opk_to_enu_opk(frame, eo[:, :3], opk)
-    return SampledTrajectory.from_opk(times, position, opk, order)
+    return SampledTrajectory.from_opk(times, position, opk, degree)
 
 
 def in_computation_frame(block):
@@ -139,7 +139,7 @@ def strip_image_from_project(folder, image_id: str, eo: str = "auto", rows=None)
     ``line_times.csv``); the trajectory from the adjusted ``out/trajectory.csv`` (the EO that
     ``pushbroom adjust`` computed at the sample times, camera attitude with the boresight
     applied) when it exists, else from the input GNSS/IMU samples of ``trajectory.csv``; both
-    interpolated with the project's Lagrange order; with the adjusted trajectory also the
+    interpolated with the project's Lagrange degree; with the adjusted trajectory also the
     adjusted focal length and line calibration of ``out/cameras.toml`` (self-calibration).  A project in a CRS is oriented in its ENU
     computation frame: the adjusted samples (written in the CRS) are converted back into it and
     the sensor is an :class:`~.computation_frame.InFrameSensor` (geographic ground, geocentric rays).
@@ -185,7 +185,7 @@ def strip_image_from_project(folder, image_id: str, eo: str = "auto", rows=None)
         raise InputError(f"--eo adjusted: {adjusted} does not exist; run `pushbroom adjust {folder}` first")
     frame = in_computation_frame(block)
     if eo != "input" and adjusted.exists():
-        trajectory = read_trajectory_samples(adjusted, strip=strip_id, order=strip.samples.order, frame=frame)
+        trajectory = read_trajectory_samples(adjusted, strip=strip_id, degree=strip.samples.degree, frame=frame)
         used = str(adjusted)
     else:
         trajectory, used = strip.samples, str(folder / "trajectory.csv")

@@ -20,7 +20,7 @@ MODELS = {
     "polynomial": dict(model="polynomial", degree=3),
     "gnss_imu": dict(model="gnss_imu", position_degree=1, attitude_degree=1),
     "gnss_imu_offset": dict(model="gnss_imu", position_degree=0, attitude_degree=-1),
-    "orientation_fixes": dict(model="orientation_fixes", fix_interval=1.5, interpolation_order=3),
+    "orientation_fixes": dict(model="orientation_fixes", fix_interval=1.5, interpolation_degree=3),
 }
 
 

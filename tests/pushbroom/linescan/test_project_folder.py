@@ -47,6 +47,24 @@ def test_written_project_reads_back_to_the_same_block(small_sim, folder):
     assert block.trajectory.model == original.trajectory.model
 
 
+
+def test_interpolation_order_is_the_lagrange_degree(folder, tmp_path):
+    """The file key ``interpolation_order`` is the degree of the Lagrange polynomials (Python:
+    ``interpolation_degree``): the strips' samples are interpolated through degree + 1 of them,
+    and the written project says the same again."""
+    p = _copy(folder, tmp_path)
+    _edit(p / "project.toml", "interpolation_order = 3", "interpolation_order = 5")
+    block = read_project(p)
+    assert block.trajectory.interpolation_degree == 5
+    assert {strip.samples.degree for strip in block.strips} == {5}
+    strip = block.strips[0]
+    t = 0.5 * (strip.times_s[10] + strip.times_s[11])
+    window = np.arange(8, 14)  # the 6 samples around t: a quintic through them
+    expected = [np.polyval(np.polyfit(strip.times_s[window] - t, strip.positions_m[window, k], 5), 0.0) for k in range(3)]
+    np.testing.assert_allclose(strip.samples.pose(np.array([t]))[0][0], expected, atol=1e-6)
+    write_linescan_project(block, tmp_path / "again")
+    assert "interpolation_order = 5" in (tmp_path / "again" / "project.toml").read_text()
+
 def _edit(path, old, new):
     text = path.read_text()
     assert old in text

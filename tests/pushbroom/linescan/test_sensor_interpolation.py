@@ -86,18 +86,18 @@ def test_attitude_across_kappa_180_matches_slerp_and_the_truth():
     assert Rotation.from_matrix(interpolated @ np.swapaxes(slerp, 1, 2)).magnitude().max() < 1e-6  # slerp is only linear
 
 
-@pytest.mark.parametrize("order", [1, 2, 3, 5])
-def test_compiled_interpolation_matches_the_numpy_form(rng, order):
+@pytest.mark.parametrize("degree", [1, 2, 3, 5])
+def test_compiled_interpolation_matches_the_numpy_form(rng, degree):
     """Irregular sample times, rotations through kappa 180, times outside the samples and at the samples, nan."""
     from pushbroom.linescan.interpolation_kernel import interpolate_pose
 
     n = 300
     times = 4e5 + np.cumsum(rng.uniform(0.004, 0.006, n))
     opk = np.column_stack([rng.normal(0, 0.01, n), rng.normal(0, 0.01, n), np.linspace(2.0, 4.0, n)])
-    traj = SampledTrajectory.from_opk(times, rng.normal(0, 1, (n, 3)) + 0.8 * np.arange(n)[:, None], opk, order)
+    traj = SampledTrajectory.from_opk(times, rng.normal(0, 1, (n, 3)) + 0.8 * np.arange(n)[:, None], opk, degree)
     t = np.concatenate([rng.uniform(times[0] - 0.05, times[-1] + 0.05, 5000), times, [np.nan]])
     if interpolate_pose(traj.times_s, traj.positions_m, traj._relative_rotvec, traj.rotations,
-                        traj._inverse_denominators, order, t[:1]) is None:
+                        traj._inverse_denominators, degree, t[:1]) is None:
         pytest.skip("no C compiler (or PUSHBROOM_NO_CODEGEN set): only the numpy interpolation exists")
     position, rotation = traj.pose(t)
     position_np, rotation_np = traj.pose(t, compiled=False)
@@ -108,7 +108,7 @@ def test_compiled_interpolation_matches_the_numpy_form(rng, order):
     # Strided (non-contiguous) input arrays and times: the same numbers.
     wide = np.zeros((n, 6))
     wide[:, ::2] = traj.positions_m
-    strided = SampledTrajectory(traj.times_s, wide[:, ::2], traj.rotations, order)
+    strided = SampledTrajectory(traj.times_s, wide[:, ::2], traj.rotations, degree)
     np.testing.assert_array_equal(strided.pose(t[::2])[0], position[::2])
     np.testing.assert_array_equal(strided.pose(t[::2])[1], rotation[::2])
 

@@ -52,8 +52,8 @@ def test_gnss_imu_pose_is_the_corrected_samples(strips, rng):
 
 def test_orientation_fixes_pose_is_the_lagrange_interpolated_corrections(strips, rng):
     strips, sensors = strips
-    order = 3
-    model = OrientationFixesTrajectory(strips, sensors, 0.5, order, True, 0.1, 1e-3, 0.05, 1e-4)
+    degree = 3
+    model = OrientationFixesTrajectory(strips, sensors, 0.5, degree, True, 0.1, 1e-3, 0.05, 1e-4)
     problem = _randomise(model, rng, {"trajectory_fixes": 1e-2, "boresight": 1e-3})
     fixes = problem.parameter_sets["trajectory_fixes"].values
     bore = problem.parameter_sets["boresight"].values[model.strip_sensor[0]]
@@ -61,10 +61,10 @@ def test_orientation_fixes_pose_is_the_lagrange_interpolated_corrections(strips,
     times = model.fix_times(0)
     own = fixes[model.fix_offset[0]:model.fix_offset[1]]
     expected = np.empty((len(t), 6))
-    for i, ti in enumerate(t):  # the Lagrange polynomial through the order + 1 fixes around t
+    for i, ti in enumerate(t):  # the Lagrange polynomial through the degree + 1 fixes around t
         k = int(np.clip(np.floor((ti - times[0]) / 0.5), 0, len(times) - 2))
-        start = int(np.clip(k - (order - 1) // 2, 0, len(times) - order - 1))
-        window = np.arange(start, start + order + 1)
+        start = int(np.clip(k - (degree - 1) // 2, 0, len(times) - degree - 1))
+        window = np.arange(start, start + degree + 1)
         w = [np.prod([(ti - times[m]) / (times[j] - times[m]) for m in window if m != j]) for j in window]
         expected[i] = np.asarray(w) @ own[window]
     x_gnss, m_imu = strips[0].samples.pose(t)

@@ -46,7 +46,7 @@ def strip_trajectory(position0, velocity, opk0_rad, wobble=True, times=np.arange
         pos[:, 2] += 0.25 * np.sin(2 * np.pi * t / 4.0)
         opk[:, 0] += np.radians(0.2) * np.sin(2 * np.pi * t / 5.0)
         opk[:, 2] += np.radians(0.1) * np.cos(2 * np.pi * t / 7.0)
-    return SampledTrajectory.from_opk(t, pos, opk, order=3)
+    return SampledTrajectory.from_opk(t, pos, opk, degree=3)
 
 
 def line_scanner(position0=(E0 + 300.0, N0 + 500.0, 1500.0), velocity=(60.0, 0.0, 0.0), opk0_rad=(0.01, 0.02, 0.03),
