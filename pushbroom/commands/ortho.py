@@ -84,9 +84,9 @@ def sensor_from_project(folder, image_id: str, eo: str = "auto", rows=None):
         values = np.array([table.numbers(c)[rows[0]] for c in EO_COLUMNS])
         position, opk, used = values[:3], np.radians(values[3:]), str(adjusted)
         if frame is not None:  # written in the project's CRS: back into the computation frame
-            from ..geodesy.attitude import map_opk_to_enu_opk
+            from ..geodesy.attitude import enu_opk_from_map_opk
 
-            position, opk = frame.to_frame(position[None])[0], map_opk_to_enu_opk(frame, position[None], opk[None])[0]
+            position, opk = frame.to_frame(position[None])[0], enu_opk_from_map_opk(frame, position[None], opk[None])[0]
     else:
         position, opk, used = block.images.position[i], block.images.opk_rad[i], str(folder / "images.csv")
     if frame is not None:

@@ -8,9 +8,9 @@ from .crs import (
     parse_crs,
 )
 from .attitude import (
-    map_opk_to_enu_opk,
-    enu_opk_to_map_opk,
-    navigation_to_opk,
+    enu_opk_from_map_opk,
+    map_opk_from_enu_opk,
+    opk_from_navigation,
 )
 
 __all__ = [
@@ -19,7 +19,7 @@ __all__ = [
     "enu_from_ecef_rotation",
     "geodetic_from_ecef",
     "parse_crs",
-    "map_opk_to_enu_opk",
-    "enu_opk_to_map_opk",
-    "navigation_to_opk",
+    "enu_opk_from_map_opk",
+    "map_opk_from_enu_opk",
+    "opk_from_navigation",
 ]

@@ -24,10 +24,10 @@ from .crs import ComputationFrame, as_triples, enu_from_ecef_rotation, geodetic_
 
 __all__ = [
     "map_from_frame_rotation",
-    "map_opk_to_enu_opk",
-    "enu_opk_to_map_opk",
-    "navigation_to_opk",
-    "navigation_to_map_opk",
+    "enu_opk_from_map_opk",
+    "map_opk_from_enu_opk",
+    "opk_from_navigation",
+    "map_opk_from_navigation",
     "map_from_local_enu_rotation",
     "CAMERA_AXES_IN_BODY_ALONG_TRACK",
 ]
@@ -54,7 +54,7 @@ def map_from_frame_rotation(frame: ComputationFrame, camera_crs):
     return a @ frame.frame_from_ecef.T
 
 
-def map_opk_to_enu_opk(frame: ComputationFrame, camera_crs, opk_map_rad):
+def enu_opk_from_map_opk(frame: ComputationFrame, camera_crs, opk_map_rad):
     """omega, phi, kappa (n, 3) in the computation frame from omega, phi, kappa in the map.
 
     M_frame = M_map . map_from_frame (see the module docstring).
@@ -74,8 +74,8 @@ def map_opk_to_enu_opk(frame: ComputationFrame, camera_crs, opk_map_rad):
     return np.stack(opk_from_rotation(m_frame), axis=-1)
 
 
-def enu_opk_to_map_opk(frame: ComputationFrame, camera_crs, opk_frame_rad):
-    """Inverse of :func:`map_opk_to_enu_opk`: M_map = M_frame . map_from_frame^T."""
+def map_opk_from_enu_opk(frame: ComputationFrame, camera_crs, opk_frame_rad):
+    """Inverse of :func:`enu_opk_from_map_opk`: M_map = M_frame . map_from_frame^T."""
     opk = as_triples(opk_frame_rad, "opk_frame_rad")
     m_frame = rotation_matrix(opk[:, 0], opk[:, 1], opk[:, 2])
     m_map = m_frame @ np.swapaxes(map_from_frame_rotation(frame, camera_crs), -1, -2)
@@ -103,9 +103,9 @@ def _rot_z(a):
                      np.stack([z, z, o], -1)], -2)
 
 
-def navigation_to_opk(roll_rad, pitch_rad, heading_rad, *, frame: ComputationFrame | None = None,
-                      camera_crs=None, boresight_rad=(0.0, 0.0, 0.0),
-                      camera_axes_in_body=CAMERA_AXES_IN_BODY_ALONG_TRACK):
+def opk_from_navigation(roll_rad, pitch_rad, heading_rad, *, frame: ComputationFrame | None = None,
+                        camera_crs=None, boresight_rad=(0.0, 0.0, 0.0),
+                        camera_axes_in_body=CAMERA_AXES_IN_BODY_ALONG_TRACK):
     """omega, phi, kappa in the computation frame from navigation roll, pitch and heading.
 
     Navigation angles (aerospace convention) rotate the body frame (x forward, y right,
@@ -188,13 +188,13 @@ def map_from_local_enu_rotation(crs, camera_crs):
     return a @ np.swapaxes(enu_from_ecef_rotation(lon, lat), -1, -2)
 
 
-def navigation_to_map_opk(roll_rad, pitch_rad, heading_rad, *, map_from_enu,
-                          boresight_rad=(0.0, 0.0, 0.0),
-                          camera_axes_in_body=CAMERA_AXES_IN_BODY_ALONG_TRACK):
+def map_opk_from_navigation(roll_rad, pitch_rad, heading_rad, *, map_from_enu,
+                            boresight_rad=(0.0, 0.0, 0.0),
+                            camera_axes_in_body=CAMERA_AXES_IN_BODY_ALONG_TRACK):
     """omega, phi, kappa relative to the map's axes at each camera, from navigation angles.
 
     map_from_camera = map_from_enu . enu_from_ned . ned_from_body . body_from_mount
-    . camera_axes_in_body, M_map = map_from_camera^T (conventions of :func:`navigation_to_opk`;
+    . camera_axes_in_body, M_map = map_from_camera^T (conventions of :func:`opk_from_navigation`;
     heading from true north).  These are the attitudes a project file gives in ``images.csv`` and
     ``trajectory.csv`` (relative to grid east, grid north and the local vertical); the reader
     converts them into the computation frame like any other map attitude.

@@ -8,7 +8,7 @@
 - positions (perspective centres, ground points) go through pyproj and the closed-form ECEF/ENU
   conversions; attitudes given in the map (omega, phi, kappa relative to grid east, grid north
   and the local vertical at the camera) become ENU attitudes by the rigorous rotation of
-  :func:`~pushbroom.geodesy.attitude.map_opk_to_enu_opk` (meridian convergence and vertical
+  :func:`~pushbroom.geodesy.attitude.enu_opk_from_map_opk` (meridian convergence and vertical
   tilt);
 - sigmas are kept per axis: east, north, up of the map and of the ENU frame differ by the
   meridian convergence (about the vertical) and the tilt of the vertical (well under a
@@ -28,7 +28,7 @@ import numpy as np
 
 from frame.errors import InputError, ProjectFormatError
 
-from .attitude import enu_opk_to_map_opk, map_opk_to_enu_opk
+from .attitude import map_opk_from_enu_opk, enu_opk_from_map_opk
 from .crs import ComputationFrame, geodetic_from_ecef, parse_crs
 
 __all__ = ["to_computation_frame", "enu_at_centre_of", "images_to_frame", "points_to_frame", "ecef_of_rows",
@@ -96,7 +96,7 @@ def images_to_frame(frame, images, positions_ecef):
     if len(images) == 0:
         return images
     return replace(images, position=frame.frame_from_ecef_points(positions_ecef),
-                   opk_rad=map_opk_to_enu_opk(frame, images.position, images.opk_rad))
+                   opk_rad=enu_opk_from_map_opk(frame, images.position, images.opk_rad))
 
 
 def points_to_frame(frame, points, points_ecef):
@@ -141,7 +141,7 @@ def eo_to_user(block, position, opk_rad):
     if frame is None or len(position) == 0:
         return np.asarray(position, float), np.asarray(opk_rad, float)
     position_user = frame.from_frame(position)
-    return position_user, enu_opk_to_map_opk(frame, position_user, opk_rad)
+    return position_user, map_opk_from_enu_opk(frame, position_user, opk_rad)
 
 
 def coordinate_format(block) -> str:

@@ -9,7 +9,7 @@ What the pushbroom project reader does for ``crs != "local"`` (the frame-block c
 - every trajectory sample (position and omega, phi, kappa relative to the map's axes at the
   sample) is converted on its own: positions through pyproj and the closed-form ECEF/ENU chain,
   attitudes by the rigorous change of basis M_enu = M_map . map_from_enu(sample)
-  (:func:`~pushbroom.geodesy.attitude.map_opk_to_enu_opk`), because the meridian convergence and
+  (:func:`~pushbroom.geodesy.attitude.enu_opk_from_map_opk`), because the meridian convergence and
   the tilt of the vertical change along a long strip (about 1e-4 rad per km each, away from the
   central meridian);
 - sample sigmas are kept per axis, as for frame blocks.
@@ -27,7 +27,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .attitude import map_opk_to_enu_opk
+from .attitude import enu_opk_from_map_opk
 from .block_frame import ecef_of_rows, enu_at_centre_of, images_to_frame, points_to_frame
 from .crs import ComputationFrame, parse_crs
 
@@ -67,7 +67,7 @@ def linescan_to_computation_frame(block, *, folder=None):
     frame = enu_at_centre_of(crs, strip_ecef + [points_ecef] + ([images_ecef] if images_ecef is not None else []),
                              folder)
     strips = [replace(strip, positions_m=frame.frame_from_ecef_points(ecef),
-                      opk_rad=map_opk_to_enu_opk(frame, strip.positions_m, strip.opk_rad))
+                      opk_rad=enu_opk_from_map_opk(frame, strip.positions_m, strip.opk_rad))
               for strip, ecef in zip(block.strips, strip_ecef)]
     if frame_part is not None:
         frame_part = replace(frame_part, images=images_to_frame(frame, frame_part.images, images_ecef),

@@ -4,7 +4,7 @@ A file gives either ``omega,phi,kappa`` (docs/project-format.md) or ``roll,pitch
 navigation system's body angles: body x forward, y right, z down, ``ned_from_body =
 R_z(heading) R_y(pitch) R_x(roll)``, heading from true north), each with its optional sigma
 columns.  Navigation angles are converted here, at read time, to omega, phi, kappa relative to
-the map's axes at each camera (:func:`pushbroom.geodesy.attitude.navigation_to_map_opk`), with
+the map's axes at each camera (:func:`pushbroom.geodesy.attitude.map_opk_from_navigation`), with
 the mounting of the ``[navigation]`` table of ``project.toml``:
 
 - ``boresight = [bx, by, bz]`` (degrees, default 0): the known misalignment of the camera
@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..geodesy.attitude import CAMERA_AXES_IN_BODY_ALONG_TRACK, map_from_local_enu_rotation, navigation_to_map_opk
+from ..geodesy.attitude import CAMERA_AXES_IN_BODY_ALONG_TRACK, map_from_local_enu_rotation, map_opk_from_navigation
 from ..geodesy.block_frame import ecef_of_rows
 from ..geodesy.crs import ComputationFrame, parse_crs
 from .schema import OPK_COLUMNS, PROJECT
@@ -83,9 +83,9 @@ def read_attitudes(table, schema, names, *, crs: str, positions, ids, mounting: 
     map_from_enu = map_from_local_enu_rotation(parsed, positions)
 
     def convert(a, rotation):
-        return navigation_to_map_opk(a[:, 0], a[:, 1], a[:, 2], map_from_enu=rotation,
-                                     boresight_rad=mounting.boresight_rad,
-                                     camera_axes_in_body=mounting.body_from_camera)
+        return map_opk_from_navigation(a[:, 0], a[:, 1], a[:, 2], map_from_enu=rotation,
+                                       boresight_rad=mounting.boresight_rad,
+                                       camera_axes_in_body=mounting.body_from_camera)
 
     opk = convert(angles, map_from_enu) if n else np.zeros((0, 3))
     kind = np.where(np.isnan(sigma), 0, np.where(sigma == 0, 1, 2))

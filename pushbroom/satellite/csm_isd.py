@@ -240,10 +240,10 @@ def _trajectory(isd: _Isd, center) -> OrbitTrajectory:
     pointing_times, pointing_q = _rotations(isd, "instrument_pointing", center)
     merged = np.union1d(pointing_times, body_times)
     merged = merged[(merged >= pointing_times[0]) & (merged <= pointing_times[-1])]
-    sensor_to_body = _rotation_at(body_times, body_q, merged) @ np.swapaxes(
+    body_from_sensor = _rotation_at(body_times, body_q, merged) @ np.swapaxes(
         _rotation_at(pointing_times, pointing_q, merged), -1, -2)
     attitude_nodes = uniform_times(merged[0], merged[-1], len(merged))
-    attitude = slerp_resample(merged, Rotation.from_matrix(sensor_to_body).as_quat(), attitude_nodes)
+    attitude = slerp_resample(merged, Rotation.from_matrix(body_from_sensor).as_quat(), attitude_nodes)
     degree = min(INTERPOLATION_DEGREE, len(nodes) - 1 - (len(nodes) % 2 == 1 and False))
     attitude_degree = min(INTERPOLATION_DEGREE, len(attitude_nodes) - 1)
     attitude_degree -= (attitude_degree + 1) % 2  # odd degree: an even number of samples

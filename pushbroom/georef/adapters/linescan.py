@@ -120,9 +120,9 @@ def read_trajectory_samples(path, strip=None, degree=3, frame=None):
     eo = np.column_stack([TRAJECTORY_SAMPLES.values(table, c)[rows] for c in EO_COLUMNS])
     position, opk = eo[:, :3], np.radians(eo[:, 3:])
     if frame is not None:
-        from ...geodesy.attitude import map_opk_to_enu_opk
+        from ...geodesy.attitude import enu_opk_from_map_opk
 
-        position, opk = frame.to_frame(eo[:, :3]), map_opk_to_enu_opk(frame, eo[:, :3], opk)
+        position, opk = frame.to_frame(eo[:, :3]), enu_opk_from_map_opk(frame, eo[:, :3], opk)
     return SampledTrajectory.from_opk(times, position, opk, degree)
 
 

@@ -9,7 +9,7 @@ from helpers.csv_rows import read_rows as _read
 from helpers.csv_rows import write_rows as _write
 
 from pushbroom.cli import main
-from pushbroom.geodesy.attitude import enu_opk_to_map_opk
+from pushbroom.geodesy.attitude import map_opk_from_enu_opk
 from pushbroom.geodesy.crs import ComputationFrame
 from pushbroom.project import read_project
 from pushbroom.simulate import FrameBlockSpec, simulate_frame_block
@@ -42,7 +42,7 @@ def _map_copy(local, target, crs):
     xyz = np.array([[float(r[header.index(c)]) for c in "xyz"] for r in rows])
     opk = np.radians([[float(r[header.index(c)]) for c in ("omega", "phi", "kappa")] for r in rows])
     user = frame.from_frame(xyz)
-    opk_map = np.degrees(enu_opk_to_map_opk(frame, user, opk))
+    opk_map = np.degrees(map_opk_from_enu_opk(frame, user, opk))
     for r, p, a in zip(rows, user, opk_map):
         for c, v in zip("xyz", p):
             r[header.index(c)] = fmt % v if c != "z" else "%.6f" % v
@@ -86,7 +86,7 @@ def test_map_block_adjusts_to_the_same_ground(local_block, tmp_path, crs):
                             for i in ids])
     assert np.abs(frame.to_frame(position) - local_position).max() < 1e-3
     # The written map attitudes are those of the local adjustment, converted (1e-7 rad).
-    expected = enu_opk_to_map_opk(frame, position, local_opk)
+    expected = map_opk_from_enu_opk(frame, position, local_opk)
     np.testing.assert_allclose(opk_map, expected, atol=1e-7)
 
     report_local = json.loads((local_block / "out" / "report.json").read_text())

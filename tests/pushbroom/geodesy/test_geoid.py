@@ -106,7 +106,7 @@ def test_without_the_grid_the_compound_crs_is_refused_again(synthetic_geoid):
 
 def _express(folder, frame, crs, orthometric):
     """Positions and ground points of a local block (ENU at ORIGIN) in UTM, heights h or H = h - N."""
-    from pushbroom.geodesy.attitude import enu_opk_to_map_opk
+    from pushbroom.geodesy.attitude import map_opk_from_enu_opk
 
     (folder / "project.toml").write_text((folder / "project.toml").read_text().replace('crs = "local"',
                                                                                      f'crs = "{crs}"'))
@@ -119,7 +119,7 @@ def _express(folder, frame, crs, orthometric):
             user[:, 2] -= undulation(lon, lat)
         if name == "images.csv":
             opk = np.radians([[float(r[header.index(c)]) for c in ("omega", "phi", "kappa")] for r in rows])
-            opk_map = np.degrees(enu_opk_to_map_opk(frame, frame.from_frame(xyz), opk))
+            opk_map = np.degrees(map_opk_from_enu_opk(frame, frame.from_frame(xyz), opk))
             for r, a in zip(rows, opk_map):
                 for c, v in zip(("omega", "phi", "kappa"), a):
                     r[header.index(c)] = "%.10f" % v

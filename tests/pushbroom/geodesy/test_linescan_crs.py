@@ -8,7 +8,7 @@ from helpers.csv_rows import read_rows as _read
 from helpers.csv_rows import write_rows as _write
 
 from pushbroom.cli import main
-from pushbroom.geodesy.attitude import enu_opk_to_map_opk, map_from_frame_rotation
+from pushbroom.geodesy.attitude import map_opk_from_enu_opk, map_from_frame_rotation
 from pushbroom.geodesy.crs import ComputationFrame
 from pushbroom.linescan.block import LinescanBlock
 from pushbroom.project import read_project
@@ -48,7 +48,7 @@ def _utm_copy(local, target):
     xyz, rows, header = _columns(target / "trajectory.csv", "xyz")
     opk = np.radians(_columns(target / "trajectory.csv", ("omega", "phi", "kappa"))[0])
     user = frame.from_frame(xyz)
-    opk_map = np.degrees(enu_opk_to_map_opk(frame, user, opk))
+    opk_map = np.degrees(map_opk_from_enu_opk(frame, user, opk))
     for r, p, a in zip(rows, user, opk_map):
         for c, v in zip("xyz", p):
             r[header.index(c)] = "%.6f" % v
@@ -64,7 +64,7 @@ def _utm_copy(local, target):
         xyz, rows, header = _columns(target / "images.csv", "xyz")
         opk = np.radians(_columns(target / "images.csv", ("omega", "phi", "kappa"))[0])
         user = frame.from_frame(xyz)
-        opk_map = np.degrees(enu_opk_to_map_opk(frame, user, opk))
+        opk_map = np.degrees(map_opk_from_enu_opk(frame, user, opk))
         for r, p, a in zip(rows, user, opk_map):
             for c, v in zip("xyz", p):
                 r[header.index(c)] = "%.6f" % v
@@ -116,7 +116,7 @@ def test_utm_block_adjusts_to_the_same_ground(local_project, tmp_path):
     position_difference = frame.to_frame(utm_eo[:, :3]) - local_eo[:, :3]
     print(f"trajectory: max position difference {np.abs(position_difference).max() * 1000:.3f} mm")
     assert np.abs(position_difference).max() < 1e-3
-    expected = np.degrees(enu_opk_to_map_opk(frame, utm_eo[:, :3], np.radians(local_eo[:, 3:])))
+    expected = np.degrees(map_opk_from_enu_opk(frame, utm_eo[:, :3], np.radians(local_eo[:, 3:])))
     angle_difference = np.angle(np.exp(1j * np.radians(utm_eo[:, 3:] - expected)))
     print(f"trajectory: max attitude difference {np.abs(angle_difference).max():.2e} rad")
     assert np.abs(angle_difference).max() < 2e-7
@@ -178,7 +178,7 @@ height = {height}
     local_eo = _columns(local / "out" / "images.csv", ("x", "y", "z", "omega", "phi", "kappa"))[0]
     utm_eo = _columns(tmp_path / "utm" / "out" / "images.csv", ("x", "y", "z", "omega", "phi", "kappa"))[0]
     position_difference = frame.to_frame(utm_eo[:, :3]) - local_eo[:, :3]
-    expected = np.degrees(enu_opk_to_map_opk(frame, utm_eo[:, :3], np.radians(local_eo[:, 3:])))
+    expected = np.degrees(map_opk_from_enu_opk(frame, utm_eo[:, :3], np.radians(local_eo[:, 3:])))
     print(f"mixed block in UTM: ground {np.abs(difference).max() * 1000:.3f} mm, frame EO "
           f"{np.abs(position_difference).max() * 1000:.3f} mm")
     assert np.abs(difference).max() < 1e-3 and np.abs(position_difference).max() < 1e-3

@@ -19,7 +19,7 @@ from helpers.csv_rows import write_rows as _write
 from frame.bundle import adjust_block, build_bundle
 from frame.errors import ProjectFormatError
 from frame.systematic_errors import refraction_correction
-from pushbroom.geodesy.attitude import enu_opk_to_map_opk
+from pushbroom.geodesy.attitude import map_opk_from_enu_opk
 from pushbroom.geodesy.crs import ComputationFrame
 from pushbroom.project import read_project
 from pushbroom.project.outputs import result_files
@@ -59,7 +59,7 @@ def utm_project(tmp_path_factory):
     header, rows = _read(target / "images.csv")
     xyz = _column(header, rows, "xyz")
     user = frame.from_frame(xyz)
-    opk = np.degrees(enu_opk_to_map_opk(frame, user, np.radians(_column(header, rows, ("omega", "phi", "kappa")))))
+    opk = np.degrees(map_opk_from_enu_opk(frame, user, np.radians(_column(header, rows, ("omega", "phi", "kappa")))))
     for r, p, a in zip(rows, user, opk):
         for c, v in zip("xyz", p):
             r[header.index(c)] = "%.6f" % v

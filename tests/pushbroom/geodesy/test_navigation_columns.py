@@ -19,7 +19,7 @@ from scipy.spatial.transform import Rotation
 from frame.bundle import adjust_block
 from frame.errors import ProjectFormatError
 from frame.rotation import rotation_matrix
-from pushbroom.geodesy.attitude import enu_opk_to_map_opk
+from pushbroom.geodesy.attitude import map_opk_from_enu_opk
 from pushbroom.geodesy.crs import ComputationFrame
 from pushbroom.project import read_project
 from pushbroom.project.linescan_writer import write_linescan_project
@@ -74,7 +74,8 @@ def frame_project(tmp_path_factory):
     for name, angles in (("images.csv", True), ("ground_points.csv", False)):
         header, rows = _read(folder / name)
         user = frame.from_frame(_column(header, rows, "xyz"))
-        opk = (np.degrees(enu_opk_to_map_opk(frame, user, np.radians(_column(header, rows, ("omega", "phi", "kappa")))))
+        opk = (np.degrees(map_opk_from_enu_opk(frame, user,
+                                               np.radians(_column(header, rows, ("omega", "phi", "kappa")))))
                if angles else None)
         for i, r in enumerate(rows):
             for c, v in zip("xyz", user[i]):
@@ -175,7 +176,8 @@ def test_trajectory_with_navigation_angles(tmp_path):
         header, rows = _read(folder / name)
         user = frame.from_frame(_column(header, rows, "xyz"))
         if name == "trajectory.csv":
-            opk = np.degrees(enu_opk_to_map_opk(frame, user, np.radians(_column(header, rows, ("omega", "phi", "kappa")))))
+            opk = np.degrees(map_opk_from_enu_opk(frame, user,
+                                                  np.radians(_column(header, rows, ("omega", "phi", "kappa")))))
         for i, r in enumerate(rows):
             for c, v in zip("xyz", user[i]):
                 r[header.index(c)] = "%.6f" % v

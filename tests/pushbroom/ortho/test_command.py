@@ -223,7 +223,7 @@ def test_ortho_of_a_strip_image_of_a_utm_project_in_its_enu_frame(scene, tmp_pat
     strip flown in an ENU frame, its samples written in UTM (map attitudes) for the project."""
     from pyproj import Transformer
 
-    from pushbroom.geodesy.attitude import enu_opk_to_map_opk
+    from pushbroom.geodesy.attitude import map_opk_from_enu_opk
     from pushbroom.geodesy.crs import ComputationFrame
     from pushbroom.georef.adapters import InFrameSensor
 
@@ -243,7 +243,7 @@ def test_ortho_of_a_strip_image_of_a_utm_project_in_its_enu_frame(scene, tmp_pat
 
     samples = inner.trajectory
     position_utm = enu.from_frame(samples.positions_m)
-    opk_map = enu_opk_to_map_opk(enu, position_utm, np.array([opk_from_rotation(m) for m in samples.rotations]))
+    opk_map = map_opk_from_enu_opk(enu, position_utm, np.array([opk_from_rotation(m) for m in samples.rotations]))
     project = tmp_path / "utm_project"
     _strip_project(project, inner, gnss_offset=(3.0, -2.0, 1.5))
     toml = (project / "project.toml").read_text().replace('crs = "local"', 'crs = "EPSG:32632"')
