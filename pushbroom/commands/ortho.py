@@ -131,7 +131,7 @@ def _sensor(args):
 
 def _ortho(args) -> int:
     from ..dem import DEM
-    from ..georef.crs import crs_label
+    from ..georef.crs_transforms import crs_label
     from ..ortho import orthorectify
 
     sensor, used = _sensor(args)

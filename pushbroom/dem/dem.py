@@ -19,7 +19,7 @@ import numpy as np
 
 from frame.errors import InputError
 
-from ..georef.crs import transform_xy
+from ..georef.crs_transforms import transform_xy
 from .grid import RasterGrid
 
 __all__ = ["DEM"]

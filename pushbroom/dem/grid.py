@@ -28,7 +28,7 @@ from rasterio.windows import Window
 
 from frame.errors import InputError
 
-from ..georef.crs import as_crs
+from ..georef.crs_transforms import as_crs
 
 __all__ = ["RasterGrid"]
 

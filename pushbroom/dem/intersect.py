@@ -32,7 +32,7 @@ import numpy as np
 
 from frame.errors import InputError
 
-from ..georef.crs import as_crs, same_crs, transform_xy, transform_xyz
+from ..georef.crs_transforms import as_crs, same_crs, transform_xy, transform_xyz
 from .dem import DEM
 
 __all__ = ["RayHits", "intersect_rays", "localize_on_dem"]

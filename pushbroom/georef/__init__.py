@@ -1,6 +1,6 @@
 """Georeferencing: the sensor interface shared by every model, and coordinate-system helpers."""
 
-from .crs import as_crs, crs_label, transform_xy, transform_xyz
+from .crs_transforms import as_crs, crs_label, transform_xy, transform_xyz
 from .sensor import FrameSensor, GroundSensor, LineOfSightSensor, HeightLocalizingSensor
 
 __all__ = [

@@ -82,7 +82,7 @@ def load_empirical(config: dict, path):
 def empirical_model_toml(model, width: int, height: int, crs="local") -> str:
     """The model file (``type = "dlt"`` / ``"affine"``) of a fitted DLTModel or AffineModel."""
     from ..empirical import AffineModel, DLTModel
-    from .crs import as_crs, crs_label
+    from .crs_transforms import as_crs, crs_label
 
     if not isinstance(model, (DLTModel, AffineModel)):
         raise InputError(f"empirical_model_toml: expected a DLTModel or AffineModel, found {type(model).__name__}")

@@ -5,7 +5,7 @@ A sensor model (frame camera with its EO, line scanner, RPC, empirical model) is
 
 ``crs``
     The ground CRS of its object coordinates (``None`` = a local Cartesian frame, Z up, metres;
-    see :mod:`pushbroom.georef.crs`).  Heights are ellipsoidal (or the frame's Z).
+    see :mod:`pushbroom.georef.crs_transforms`).  Heights are ellipsoidal (or the frame's Z).
 ``width``, ``height``
     Image size in pixels; ``(col, row) = (0, 0)`` is the centre of the top-left pixel.
 ``project(x, y, z) -> (col, row, status)``
@@ -41,7 +41,7 @@ from frame.collinearity import image_ray, project_to_focal_plane
 from frame.errors import InputError
 from frame.rotation import rotation_matrix
 
-from .crs import as_crs
+from .crs_transforms import as_crs
 
 __all__ = ["GroundSensor", "LineOfSightSensor", "HeightLocalizingSensor", "FrameSensor"]
 

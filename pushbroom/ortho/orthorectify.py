@@ -23,7 +23,7 @@ from affine import Affine
 from frame.errors import InputError
 
 from ..dem import DEM, localize_on_dem
-from ..georef.crs import as_crs, crs_label, transform_xy
+from ..georef.crs_transforms import as_crs, crs_label, transform_xy
 from .progress import Progress
 from .resample import RESAMPLING
 from .source import SourceImage

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..dem import DEM
-from ..georef.crs import transform_xy, transform_xyz
+from ..georef.crs_transforms import transform_xy, transform_xyz
 from .resample import MARGIN, resample
 from .source import SourceImage
 

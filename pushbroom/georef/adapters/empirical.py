@@ -16,7 +16,7 @@ from frame.errors import InputError
 
 from ...empirical import status as st
 from ...empirical.ground_to_image import GroundToImageModel
-from ..crs import as_crs
+from ..crs_transforms import as_crs
 from ._shapes import flatten, reshape
 
 __all__ = ["EmpiricalSensor"]

@@ -17,7 +17,7 @@ from frame.errors import InputError
 
 from ...linescan.image_model import line_image_model
 from ...linescan.sensor import LineSensor
-from ..crs import as_crs
+from ..crs_transforms import as_crs
 from .line_sensor import LineSensorAdapter
 
 __all__ = ["LineScanSensor"]

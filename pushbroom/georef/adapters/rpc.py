@@ -17,7 +17,7 @@ import numpy as np
 from frame.errors import InputError
 
 from ...rpc.model import RPC
-from ..crs import as_crs
+from ..crs_transforms import as_crs
 from ._shapes import flatten, reshape
 
 __all__ = ["RPCSensor"]

@@ -15,7 +15,7 @@ from frame.errors import InputError
 
 from ...geodesy.crs import ecef_from_geodetic, geodetic_from_ecef
 from ...linesensor.model import LineSensorModel
-from ..crs import as_crs
+from ..crs_transforms import as_crs
 from .line_sensor import LineSensorAdapter
 
 __all__ = ["SatelliteSensor"]

@@ -1,4 +1,9 @@
-"""Coordinate reference systems: ``"local"`` Cartesian frames and pyproj CRS, with cached transformers.
+"""The CRS of the sensor interface, the DEM and the orthoimage, and cached transforms between them.
+
+What :mod:`pushbroom.georef` sensors, :mod:`pushbroom.dem` and :mod:`pushbroom.ortho` (and
+their commands) are given: ground coordinates and raster grids in a ``"local"`` Cartesian frame
+or in any CRS pyproj accepts, transformed point by point between them.  (The project CRS of an
+adjustment and its Cartesian computation frames are :mod:`pushbroom.geodesy.crs`.)
 
 A CRS is either ``None`` (the string ``"local"`` means the same): a right-handed Cartesian frame,
 Z up, metres, whose x, y are also the map coordinates of rasters (a DEM or an orthoimage without
