@@ -73,13 +73,7 @@ def read_rpc(path) -> RPC:
     raw = path.read_bytes()
     if raw[:4] in (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+"):
         return read_gdal_raster(path)
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        try:
-            text = raw.decode("latin-1")
-        except UnicodeDecodeError:  # pragma: no cover - latin-1 decodes every byte
-            raise InputError(f"{path}: neither text nor a GeoTIFF, not an RPC file") from None
+    text = _decoded(raw)
     stripped = text.lstrip()
     if stripped.startswith("<"):
         return _read_xml(path, raw)
@@ -142,6 +136,43 @@ def _coefficients(value, key, source, line=None):
 
 
 # -- GDAL rasters ---------------------------------------------------------------------------------
+def _decoded(raw: bytes) -> str:
+    """The text of an RPC text file: UTF-8 (a byte-order mark allowed), else Latin-1.
+
+    Vendor text files are not always UTF-8; Latin-1 decodes every byte, so a stray byte becomes
+    a character that the value's check then refuses, naming the line and the key.
+    """
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        return raw.decode("latin-1")
+
+
+def _text(path, text) -> str:
+    """``text``, or the decoded content of the file ``path`` (the readers called on a file)."""
+    if text is not None:
+        return text
+    try:
+        return _decoded(Path(path).read_bytes())
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read the RPC file ({exc.strerror or exc})") from None
+
+
+def _refuse_undecodable_xml(path: Path) -> None:
+    """A GDAL virtual raster is XML, and XML is UTF-8 here: refuse other bytes naming the line.
+
+    GDAL itself would hand their text on to Python undecoded (a bare UnicodeDecodeError out of
+    rasterio, and a traceback printed from its error handler).
+    """
+    data = path.read_bytes()
+    try:
+        data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise ProjectFormatError(f"expected a GDAL virtual raster in UTF-8 text (XML), found the byte "
+                                 f"0x{data[exc.start]:02x}", path=path, line=line) from None
+
+
 def read_gdal_raster(path) -> RPC:
     """The RPC GDAL attaches to a raster (GeoTIFF tags, NITF, RPB or _RPC.TXT side files, VRT)."""
     import warnings
@@ -150,6 +181,8 @@ def read_gdal_raster(path) -> RPC:
     from rasterio.errors import NotGeoreferencedWarning, RasterioIOError
 
     path = Path(path)
+    if path.suffix.lower() == ".vrt":
+        _refuse_undecodable_xml(path)
     try:
         with warnings.catch_warnings():
             # Only the RPC is wanted here; a raster without one gets a clear error below.
@@ -160,6 +193,9 @@ def read_gdal_raster(path) -> RPC:
                 metadata, width, height = dataset.tags(ns="RPC"), dataset.width, dataset.height
     except RasterioIOError as exc:
         raise InputError(f"{path}: GDAL cannot open this raster: {exc}") from None
+    except UnicodeDecodeError as exc:  # metadata (or a GDAL message) that is not UTF-8 text
+        raise InputError(f"{path}: GDAL returned text of this raster that is not UTF-8 (byte "
+                         f"0x{exc.object[exc.start]:02x}); its RPC metadata cannot be read") from None
     if not metadata:
         raise InputError(f"{path}: the raster carries no RPC (no RPC tags, RPB or _RPC.TXT found by GDAL)")
     return rpc_from_mapping(metadata, source=path, width=width, height=height)
@@ -182,7 +218,7 @@ def _key_values(path, text, separator):
 
 def read_ikonos_text(path, text=None) -> RPC:
     """IKONOS-style ``KEY: value [unit]`` lines with 20 numbered coefficients per polynomial."""
-    text = Path(path).read_text() if text is None else text
+    text = _text(path, text)
     pairs = _key_values(path, text, ":")
     metadata = {}
     for key, (value, number) in pairs.items():
@@ -203,7 +239,7 @@ def read_ikonos_text(path, text=None) -> RPC:
 
 def read_gdal_text(path, text=None) -> RPC:
     """GDAL RPC metadata domain as ``KEY=VALUE`` lines."""
-    text = Path(path).read_text() if text is None else text
+    text = _text(path, text)
     pairs = _key_values(path, text, "=")
     return rpc_from_mapping({k: v for k, (v, _) in pairs.items()}, source=path)
 
@@ -219,7 +255,7 @@ _RPB_KEYS = {
 
 def read_rpb(path, text=None) -> RPC:
     """DigitalGlobe RPB: ``key = value;`` statements, coefficient lists as ``( a, b, ... );``."""
-    text = Path(path).read_text() if text is None else text
+    text = _text(path, text)
     metadata = {}
     for match in re.finditer(r"(\w+)\s*=\s*(\([^)]*\)|[^;\n]*)\s*;", text):
         key = match.group(1).upper()
@@ -230,7 +266,7 @@ def read_rpb(path, text=None) -> RPC:
 
 def read_json(path, text=None) -> RPC:
     """JSON with GDAL RPC-domain keys at the top, under ``"RPC"`` or ``"metadata" -> "RPC"``."""
-    text = Path(path).read_text() if text is None else text
+    text = _text(path, text)
     try:
         document = json.loads(text)
     except json.JSONDecodeError as exc:
@@ -247,12 +283,17 @@ def read_json(path, text=None) -> RPC:
 
 
 # -- XML formats ---------------------------------------------------------------------------------
-def _read_xml(path, raw) -> RPC:
+def _xml_root(path, raw=None):
+    """The root element of the XML ``raw`` (else of the file ``path``), or an error naming the line."""
     try:
-        root = ElementTree.fromstring(raw)
+        return ElementTree.fromstring(Path(path).read_bytes() if raw is None else raw)
     except ElementTree.ParseError as exc:
         line = exc.position[0] if exc.position else None
         raise ProjectFormatError(f"invalid XML: {exc}", path=path, line=line) from None
+
+
+def _read_xml(path, raw) -> RPC:
+    root = _xml_root(path, raw)
     tag = root.tag.split("}")[-1]
     if tag == "Dimap_Document":
         return read_dimap(path, root)
@@ -273,7 +314,7 @@ def _find_text(element, tag, path, context):
 
 def read_dimap(path, root=None) -> RPC:
     """DIMAP v2 RPC (Pleiades, SPOT 6/7): the inverse (ground to image) model, first pixel (1, 1)."""
-    root = ElementTree.parse(path).getroot() if root is None else root
+    root = _xml_root(path) if root is None else root
     model = root.find(".//Rational_Function_Model")
     if model is None:
         raise InputError(f"{path}: DIMAP document without <Rational_Function_Model>")
@@ -297,7 +338,7 @@ def read_dimap(path, root=None) -> RPC:
 
 def read_digitalglobe_xml(path, root=None) -> RPC:
     """DigitalGlobe XML (``isd``): the RPB element, image size from IMD NUMCOLUMNS/NUMROWS."""
-    root = ElementTree.parse(path).getroot() if root is None else root
+    root = _xml_root(path) if root is None else root
     rpb = root.find("RPB")
     if rpb is None:
         raise InputError(f"{path}: DigitalGlobe <isd> without <RPB>")

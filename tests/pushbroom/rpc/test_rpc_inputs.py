@@ -4,8 +4,11 @@ import numpy as np
 import pytest
 
 from frame.errors import InputError, ProjectFormatError
-from helpers.synthetic_rpc import gdal_text, gdal_vrt, plane_rpc
-from pushbroom.rpc import RPC
+from helpers.synthetic_rpc import digitalglobe_xml, dimap_xml, gdal_text, gdal_vrt, ikonos_text, json_text, plane_rpc
+from pushbroom.rpc import RPC, read_rpc
+from pushbroom.rpc.readers import (read_digitalglobe_xml, read_dimap, read_gdal_text, read_ikonos_text, read_json,
+                                   read_rpb)
+from pushbroom.rpc.writers import rpb_text
 
 
 def test_unsupported_xml_is_refused(rpc_data):
@@ -133,3 +136,47 @@ def test_readers_refuse_zero_denominators_naming_the_file(tmp_path):
     path = tmp_path / "ok.vrt"
     path.write_text(gdal_vrt(plane_rpc()))
     assert RPC.from_file(path) == plane_rpc() and RPC.from_file(path).width == 1000
+
+
+def _with_bytes(text: str, at: int, inserted: bytes = b"\xc3(") -> bytes:
+    """``text`` as UTF-8 with ``inserted`` (invalid UTF-8: 0xc3 starts a two-byte sequence, '(' does not continue it)."""
+    data = text.encode()
+    return data[:at] + inserted + data[at:]
+
+
+def test_a_vrt_with_invalid_utf8_is_refused_naming_the_file_and_line(tmp_path):
+    """A GDAL virtual raster is XML: a byte that is not UTF-8 is refused before GDAL reads it
+    (GDAL would pass it on undecoded: a bare UnicodeDecodeError out of rasterio)."""
+    data = _with_bytes(gdal_vrt(plane_rpc()), 432)
+    path = tmp_path / "model.vrt"
+    path.write_bytes(data)
+    with pytest.raises(ProjectFormatError, match=r"model\.vrt, line \d+: expected a GDAL virtual raster in UTF-8 "
+                                                 r"text \(XML\), found the byte 0xc3") as info:
+        read_rpc(path)
+    assert info.value.line == data[:432].count(b"\n") + 1
+    assert info.value.path == str(path)
+
+
+WRITERS = {"rpc.txt": ikonos_text, "rpc_gdal.txt": gdal_text, "model.RPB": rpb_text, "model.json": json_text,
+           "DIM_model.XML": dimap_xml, "model.XML": digitalglobe_xml}
+READERS = {"rpc.txt": read_ikonos_text, "rpc_gdal.txt": read_gdal_text, "model.RPB": read_rpb,
+           "model.json": read_json, "DIM_model.XML": read_dimap, "model.XML": read_digitalglobe_xml}
+
+
+@pytest.mark.parametrize("name", list(WRITERS))
+def test_every_rpc_format_with_invalid_utf8_is_refused_naming_the_file(tmp_path, name):
+    """Every text and XML format, through read_rpc and through its own reader, with invalid UTF-8
+    at every tenth byte: read (a stray byte in a comment or between values) or refused with an
+    InputError naming the file, never a UnicodeDecodeError or an XML ParseError."""
+    text = WRITERS[name](plane_rpc())
+    path = tmp_path / name
+    refused = 0
+    for at in range(0, len(text.encode()), 10):
+        path.write_bytes(_with_bytes(text, at))
+        for read in (read_rpc, READERS[name]):
+            try:
+                read(path)
+            except InputError as exc:
+                assert name in str(exc), str(exc)
+                refused += 1
+    assert refused > 0
