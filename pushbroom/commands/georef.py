@@ -77,21 +77,23 @@ def _sensor(args):
 def _georef(args) -> int:
     from pushbroom.geodesy.crs import BODY_FIXED, body_fixed_converter
     from pushbroom.project.atomic import write_files_atomically
-    from pushbroom.project.csv_table import read_csv
+    from pushbroom.project.schema import GEOREF_PIXELS, georef_ground_points
 
     metadata, sensor = _sensor(args)
     body = sensor.body
     crs = args.crs if args.crs is not None else ("EPSG:4979" if body.is_earth else BODY_FIXED)
     to_body, from_body, geographic, label = body_fixed_converter(crs, body.ellipsoid, body.name, body.is_earth)
     if args.to_image:
-        table = read_csv(args.to_image, required=("point", "x", "y", "z"))
-        xyz = np.column_stack([table.numbers(c) for c in "xyz"]).reshape(len(table), 3)
+        schema = georef_ground_points(geographic)
+        table = schema.read_file(args.to_image)
+        xyz = np.column_stack([schema.values(table, c) for c in "xyz"]).reshape(len(table), 3)
         result = sensor.project(to_body(xyz) if len(table) else xyz)
         text = _csv(["point", "col", "row", "status"],
-                    [table.text("point"), result.col, result.row, result.status], ["s", "%.6f", "%.6f", "status"])
+                    [schema.values(table, "point"), result.col, result.row, result.status],
+                    ["s", "%.6f", "%.6f", "status"])
     elif args.to_ground:
-        table = read_csv(args.to_ground, required=("point", "col", "row", "h_ellipsoidal"))
-        col, row, h = (table.numbers(c) for c in ("col", "row", "h_ellipsoidal"))
+        table = GEOREF_PIXELS.read_file(args.to_ground)
+        col, row, h = (GEOREF_PIXELS.values(table, c) for c in ("col", "row", "h_ellipsoidal"))
         result = sensor.localize(col, row, h)
         ok = result.status == 0
         xyz = np.full((len(table), 3), np.nan)
@@ -99,7 +101,7 @@ def _georef(args) -> int:
             xyz[ok] = from_body(result.xyz[ok])
         fmt = "%.10f" if geographic else "%.4f"
         text = _csv(["point", "x", "y", "z", "status"],
-                    [table.text("point"), xyz[:, 0], xyz[:, 1], xyz[:, 2], result.status],
+                    [GEOREF_PIXELS.values(table, "point"), xyz[:, 0], xyz[:, 1], xyz[:, 2], result.status],
                     ["s", fmt, fmt, "%.4f", "status"])
     else:
         text = _summary(metadata, sensor, from_body, label, geographic)

@@ -55,8 +55,7 @@ def sensor_from_project(folder, image_id: str, eo: str = "auto", rows=None):
     from ..georef.adapters.linescan import in_computation_frame, strip_image_from_project
     from ..linescan.block import LinescanBlock
     from ..project import read_project
-    from ..project.csv_table import read_csv
-    from ..project.schema import EO_COLUMNS, EO_SIGMA_COLUMNS
+    from ..project.schema import ADJUSTED_IMAGES, EO_COLUMNS, OPK_COLUMNS, coordinate_cells
 
     folder = Path(folder)
     if eo not in ("auto", "adjusted", "input"):
@@ -77,11 +76,12 @@ def sensor_from_project(folder, image_id: str, eo: str = "auto", rows=None):
         raise InputError(f"--eo adjusted: {adjusted} does not exist; run `pushbroom adjust {folder}` first")
     frame = in_computation_frame(block)
     if eo != "input" and adjusted.exists():
-        table = read_csv(adjusted, required=("image",) + EO_COLUMNS, optional=("camera",) + EO_SIGMA_COLUMNS)
-        rows = np.flatnonzero(table.text("image") == image_id)
+        table = ADJUSTED_IMAGES.read(adjusted)
+        rows = np.flatnonzero(ADJUSTED_IMAGES.values(table, "image") == image_id)
         if rows.size == 0:
             raise ProjectFormatError(f"image {image_id!r} is not in the adjusted results", path=adjusted, column="image")
-        values = np.array([table.numbers(c)[rows[0]] for c in EO_COLUMNS])
+        cells = coordinate_cells(None if frame is None else frame.crs) + (None,) * len(OPK_COLUMNS)
+        values = np.array([ADJUSTED_IMAGES.values(table, c, cell)[rows[0]] for c, cell in zip(EO_COLUMNS, cells)])
         position, opk, used = values[:3], np.radians(values[3:]), str(adjusted)
         if frame is not None:  # written in the project's CRS: back into the computation frame
             from ..geodesy.attitude import enu_opk_from_map_opk

@@ -54,12 +54,13 @@ def _write_csv(header, columns, out):
         sys.stdout.write(text)
 
 
-def _table(path, required):
-    from ..project.csv_table import read_csv
-
-    table = read_csv(path, required=required, optional=("point", "sigma"))
-    ids = table.text("point") if table.has("point") else np.array([str(i) for i in range(len(table))])
-    return table, ids
+def _table(path, schema):
+    """The CSV file ``path`` read by ``schema`` (:mod:`pushbroom.project.schema`) as {column: values},
+    and the point ids (the row numbers, from 0, without a ``point`` column)."""
+    table = schema.read_file(path)
+    values = {c.name: schema.values(table, c.name) for c in schema.columns if table.has(c.name)}
+    ids = values.pop("point", np.array([str(i) for i in range(len(table))]))
+    return values, ids
 
 
 def _save_rpc(rpc, out):
@@ -80,9 +81,11 @@ def _save_rpc(rpc, out):
 def _project(args) -> int:
     from ..rpc import read_rpc
 
+    from ..project.schema import RPC_GROUND_POINTS
+
     rpc = read_rpc(args.rpc)
-    table, ids = _table(args.points, ("lon", "lat", "h"))
-    col, row, status = rpc.project_status(table.numbers("lon"), table.numbers("lat"), table.numbers("h"))
+    points, ids = _table(args.points, RPC_GROUND_POINTS)
+    col, row, status = rpc.project_status(points["lon"], points["lat"], points["h"])
     _write_csv(("point", "col", "row", "status"), (ids, col, row, _status_names(status)), args.out)
     _report_failures("project", status)
     return 0
@@ -91,9 +94,11 @@ def _project(args) -> int:
 def _localize(args) -> int:
     from ..rpc import read_rpc
 
+    from ..project.schema import RPC_IMAGE_POINTS
+
     rpc = read_rpc(args.rpc)
-    table, ids = _table(args.points, ("col", "row", "h"))
-    lon, lat, status = rpc.localize_status(table.numbers("col"), table.numbers("row"), table.numbers("h"))
+    points, ids = _table(args.points, RPC_IMAGE_POINTS)
+    lon, lat, status = rpc.localize_status(points["col"], points["row"], points["h"])
     _write_csv(("point", "lon", "lat", "status"), (ids, lon, lat, _status_names(status)), args.out)
     return 0 if _report_failures("localize", status) == 0 else 1
 
@@ -117,16 +122,15 @@ def _report_failures(verb: str, status) -> int:
 
 
 def _refine(args) -> int:
+    from ..project.schema import RPC_CONTROL
     from ..rpc import read_rpc
     from ..rpc.refine import ControlPoints, refine
 
     rpc = read_rpc(args.rpc)
-    table, ids = _table(args.control, ("lon", "lat", "h", "col", "row"))
-    sigma = table.numbers("sigma") if table.has("sigma") else args.sigma_px
-    control = ControlPoints(
-        table.numbers("lon"), table.numbers("lat"), table.numbers("h"), table.numbers("col"), table.numbers("row"),
-        sigma_px=sigma, ids=ids,
-    )  # fmt: skip
+    points, ids = _table(args.control, RPC_CONTROL)
+    sigma = np.where(np.isnan(points["sigma"]), args.sigma_px, points["sigma"]) if "sigma" in points else args.sigma_px
+    control = ControlPoints(points["lon"], points["lat"], points["h"], points["col"], points["row"], sigma_px=sigma,
+                            ids=ids)
     result = refine(rpc, control, model=args.model)
     _save_rpc(result.rpc, args.out)
     names = ("a0", "a1", "a2", "b0", "b1", "b2")

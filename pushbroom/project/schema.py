@@ -1,4 +1,5 @@
-"""The schema of every input: ``project.toml``, the project CSV files and the sensor model files.
+"""The schema of every input: ``project.toml``, the project CSV files, the sensor model files and
+the CSV files of the command line (``georef``, ``rpc``, ``ortho``).
 
 One declaration per key and per column: its type, range, default, choices, and so the key path
 or column that a refusal names.  The readers (:mod:`.reader` and its plugins :mod:`.frame_reader`,
@@ -64,6 +65,8 @@ __all__ = [
     # CSV files
     "EO_COLUMNS", "EO_SIGMA_COLUMNS", "OPK_COLUMNS", "NAV_COLUMNS", "IMAGES", "GROUND_POINTS", "IMAGE_POINTS", "STRIPS", "TRAJECTORY_CSV",
     "LINE_TIMES", "SATELLITE_IMAGES", "ROLES",
+    # CSV files of the command line
+    "ADJUSTED_IMAGES", "georef_ground_points", "GEOREF_PIXELS", "RPC_GROUND_POINTS", "RPC_IMAGE_POINTS", "RPC_CONTROL",
     # sensor model files
     "TRAJECTORY_SAMPLES", "MODEL_TYPE_KEY", "FRAME_MODEL", "LINESCAN_MODEL", "RPC_MODEL", "EMPIRICAL_MODELS",
     "SATELLITE_MODEL",
@@ -328,6 +331,57 @@ SATELLITE_IMAGES = CsvSchema("satellite_images.csv", (
     Column("model", IdCells()),
 ))
 
+#: The EO columns of the files ``pushbroom adjust`` writes (out/images.csv, out/trajectory.csv):
+#: x, y, z, omega, phi, kappa and their optional sigmas (empty: undetermined).
+_ADJUSTED_EO = (tuple(Column(c, NumberCells(COORDINATE_M)) for c in "xyz")
+                + tuple(Column(c, _ANGLE) for c in OPK_COLUMNS)
+                + tuple(Column(f"sigma_{c}", SigmaCells(sigma_range("m" if c in "xyz" else "deg")), required=False)
+                        for c in EO_COLUMNS))
+
+# ---------------------------------------------------------------------------------------------
+# CSV files given on the command line (read with ``CsvSchema.read_file``; ``file`` is the
+# placeholder of the usage line)
+
+#: ``pushbroom ortho``: ``DIR/out/images.csv`` of ``pushbroom adjust``, the adjusted EO of frame
+#: images in the project CRS (x, y, z read by :func:`coordinate_cells`); empty sigmas are
+#: undetermined ones.
+ADJUSTED_IMAGES = CsvSchema("out/images.csv", (
+    Column("image", IdCells()),
+    Column("camera", IdCells(), required=False),
+) + _ADJUSTED_EO)
+
+
+def georef_ground_points(geographic: bool) -> CsvSchema:
+    """``pushbroom georef --to-image GROUND.csv``: ``point,x,y,z`` in ``--crs``, longitude, latitude
+    (deg) and height (m) when ``geographic``, else metres (projected or body-fixed Cartesian)."""
+    cells = ((NumberCells(LONGITUDE_DEG), NumberCells(LATITUDE_DEG), NumberCells(COORDINATE_M)) if geographic
+             else (NumberCells(COORDINATE_M),) * 3)
+    return CsvSchema("GROUND.csv", (Column("point", IdCells()),) + tuple(Column(c, cell) for c, cell in zip("xyz", cells)))
+
+
+#: ``pushbroom georef --to-ground PIXELS.csv``: pixels (0, 0 the centre of the top-left pixel) and
+#: heights above the body's ellipsoid (m).
+GEOREF_PIXELS = CsvSchema("PIXELS.csv", (
+    Column("point", IdCells()),
+    Column("col", NumberCells(PIXEL_PX)),
+    Column("row", NumberCells(PIXEL_PX)),
+    Column("h_ellipsoidal", NumberCells(COORDINATE_M)),
+))
+
+_RPC_POINT = Column("point", IdCells(), required=False)
+_RPC_GROUND = (Column("lon", NumberCells(LONGITUDE_DEG)), Column("lat", NumberCells(LATITUDE_DEG)),
+               Column("h", NumberCells(COORDINATE_M)))
+_RPC_PIXEL = (Column("col", NumberCells(PIXEL_PX)), Column("row", NumberCells(PIXEL_PX)))
+#: ``pushbroom rpc project RPC POINTS.csv``: ``lon,lat,h`` (deg, deg, m), optional ``point``.
+RPC_GROUND_POINTS = CsvSchema("POINTS.csv", (_RPC_POINT,) + _RPC_GROUND)
+#: ``pushbroom rpc localize RPC POINTS.csv``: ``col,row,h`` (px, px, m), optional ``point``.
+RPC_IMAGE_POINTS = CsvSchema("POINTS.csv", (_RPC_POINT,) + _RPC_PIXEL + (Column("h", NumberCells(COORDINATE_M)),))
+#: ``pushbroom rpc refine RPC CONTROL.csv OUT``: ``lon,lat,h,col,row``, optional ``point`` and
+#: ``sigma`` (px; an empty cell or no column: ``--sigma-px``).
+RPC_CONTROL = CsvSchema("CONTROL.csv", (_RPC_POINT,) + _RPC_GROUND + _RPC_PIXEL + (
+    Column("sigma", SigmaCells(sigma_range("px", fixed=False), "a positive sigma {span} or an empty cell (the "
+                               "default --sigma-px)"), required=False),))
+
 # ---------------------------------------------------------------------------------------------
 # sensor model files (docs/ortho.md): one table per ``type``
 
@@ -336,11 +390,7 @@ SATELLITE_IMAGES = CsvSchema("satellite_images.csv", (
 TRAJECTORY_SAMPLES = CsvSchema("trajectory.csv", (
     Column("strip", IdCells(), required=False),
     Column("time", NumberCells(TIME_S)),
-    *(Column(c, NumberCells(COORDINATE_M)) for c in "xyz"),
-    *(Column(c, _ANGLE) for c in OPK_COLUMNS),
-    *(Column(f"sigma_{c}", SigmaCells(sigma_range("m" if c in "xyz" else "deg")), required=False)
-      for c in EO_COLUMNS),
-))
+) + _ADJUSTED_EO)
 
 MODEL_TYPE_KEY = "type"
 _FILE = String("file name")

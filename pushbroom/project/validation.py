@@ -589,7 +589,18 @@ class CsvSchema:
         """Read ``folder / file`` (or the file itself) and check its header against the columns."""
         path = Path(folder)
         path = path / self.file if path.is_dir() else path
-        table = read_csv(path, required=self.required, optional=self.optional)
+        return self._checked(read_csv(path, required=self.required, optional=self.optional))
+
+    def read_file(self, path) -> CsvTable:
+        """Read the CSV file ``path`` named on the command line (``file`` is only its placeholder
+        name) and check its header against the columns."""
+        path = Path(path)
+        if not path.exists():
+            raise ProjectFormatError("expected a CSV file, found none", path=path)
+        return self._checked(read_csv(path, required=self.required, optional=self.optional))
+
+    def _checked(self, table: CsvTable) -> CsvTable:
+        """The table, once its header gives exactly one group of the :attr:`alternatives`."""
         if self.alternatives:
             group = self.alternative(table)
             others = {n for g in self.alternatives if g is not group for n in g}

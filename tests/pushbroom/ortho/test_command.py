@@ -427,3 +427,25 @@ def test_the_orthoimage_follows_the_umask(scene, tmp_path, mask):
         assert main(["ortho", str(scene.frame_image), "--model", str(_frame_model_file(scene, tmp_path / "f.toml")),
                      "--dem", str(scene.dem_path), "--resolution", "4.0", "--out", str(out), "--quiet"]) == 0
     assert mode(out) == expected
+
+
+def test_the_adjusted_images_csv_is_read_by_the_schema_naming_file_line_and_column(tmp_path):
+    """out/images.csv is read by the project schema: a value out of its range or not a number is
+    refused naming the file, the line and the column, whichever image is asked for."""
+    from frame.errors import ProjectFormatError
+    from pushbroom.commands.ortho import sensor_from_project
+
+    cam = FrameCamera(focal_length_mm=50.0, pixel_size_mm=0.05, width=400, height=300, id="cam")
+    project = tmp_path / "project"
+    _project(project, cam, FrameSensor(cam, TRUE_EO[:3], rotation_matrix(*np.radians(TRUE_EO[3:]))))
+    adjusted = project / "out" / "images.csv"
+    good = adjusted.read_text()
+    sensor, used = sensor_from_project(project, "img1")
+    assert used == str(adjusted)
+    np.testing.assert_allclose(sensor.position, TRUE_EO[:3])
+    for cell, column, expected in (("4000", "omega", "expected a finite number with |value| <= 3600 (deg), found '4000'"),
+                                   ("abc", "omega", "expected a number, found 'abc'")):
+        adjusted.write_text(good + "img2,cam,500900.0,5000600.0,1500.0," + cell + ",0,0\n")
+        with pytest.raises(ProjectFormatError, match=re.escape(f"line 3, column '{column}': {expected}")) as info:
+            sensor_from_project(project, "img1")
+        assert info.value.path == str(adjusted)

@@ -140,3 +140,76 @@ def test_written_models_follow_the_umask(tmp_path, mask):
             assert main(["rpc", "convert", str(model), str(tmp_path / name)]) == 0
     assert {name: mode(tmp_path / name) for name in ("copy.rpb", "copy.json", "copy.tif")} == \
         dict.fromkeys(("copy.rpb", "copy.json", "copy.tif"), expected)
+
+
+# The CSV inputs are read by the project schema (pushbroom/project/schema.py): the same ranges as a
+# project's files, and every refusal names the file, the line and the column.
+
+
+@pytest.fixture
+def plane_model(tmp_path):
+    path = tmp_path / "plane_rpc.txt"
+    path.write_text(gdal_text(plane_rpc()))
+    return path
+
+
+@pytest.mark.parametrize("command, header, row, column, expected", [
+    ("project", "point,lon,lat,h", "b,10.0,95.0,100.0", "lat", "expected a finite number with |value| <= 90 (deg), found '95.0'"),
+    ("project", "point,lon,lat,h", "b,10.0,45.0,1e9", "h", "expected a finite number with |value| <= 1e8 (m), found '1e9'"),
+    ("project", "lon,lat,h", "10.0,abc,100.0", "lat", "expected a number, found 'abc'"),
+    ("localize", "point,col,row,h", "b,1e10,250.0,100.0", "col", "expected a finite number with |value| <= 1e9 (px), found '1e10'"),
+    ("localize", "point,col,row,h", "b,750.0,,100.0", "row", "expected a number, found an empty cell"),
+])
+def test_rpc_project_and_localize_refuse_a_bad_cell_naming_file_line_and_column(
+        tmp_path, capsys, plane_model, command, header, row, column, expected):
+    points = tmp_path / "points.csv"
+    first = "a,10.0,45.0,100.0" if "lon" in header else "a,750.0,250.0,100.0"
+    first = first if header.startswith("point") else first[2:]
+    points.write_text(f"{header}\n{first}\n{row}\n")
+    out = tmp_path / "out.csv"
+    assert main(["rpc", command, str(plane_model), str(points), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"points.csv, line 3, column '{column}': {expected}" in err, err
+    assert "Traceback" not in err and not out.exists()
+
+
+def test_rpc_inputs_refuse_unknown_columns_and_missing_files(tmp_path, capsys, plane_model):
+    points = tmp_path / "points.csv"
+    points.write_text("point,lon,lat,h,sigma\na,10.0,45.0,100.0,1\n")  # sigma belongs to refine's control
+    assert main(["rpc", "project", str(plane_model), str(points)]) == 2
+    assert "points.csv, line 1, column 'sigma': unknown column 'sigma'" in capsys.readouterr().err
+    assert main(["rpc", "localize", str(plane_model), str(tmp_path / "absent.csv")]) == 2
+    assert "absent.csv: expected a CSV file, found none" in capsys.readouterr().err
+
+
+def _control(tmp_path, sigma_column):
+    """Four control points of the plane RPC with a shift of (2, -1) px in the measurements."""
+    lon = (10.0 + 0.004 * np.array([-1.0, 1.0, 1.0, -1.0])).tolist()
+    lat = (45.0 + 0.004 * np.array([-1.0, -1.0, 1.0, 1.0])).tolist()
+    col = [500 + 500 * (x - 10.0) / 0.01 + 2.0 for x in lon]
+    row = [500 - 500 * (y - 45.0) / 0.01 - 1.0 for y in lat]
+    header = "point,lon,lat,h,col,row" + (",sigma" if sigma_column is not None else "")
+    rows = [f"c{i},{lon[i]!r},{lat[i]!r},100.0,{col[i]!r},{row[i]!r}" + ("" if sigma_column is None else f",{sigma_column[i]}")
+            for i in range(4)]
+    path = tmp_path / "control.csv"
+    path.write_text(header + "\n" + "\n".join(rows) + "\n")
+    return path
+
+
+def test_rpc_refine_takes_sigma_px_for_an_empty_sigma_and_refuses_a_fixed_one(tmp_path, capsys, plane_model):
+    """An empty sigma cell is the default --sigma-px (as in image_points.csv); 0 (fixed) is refused."""
+    outputs = {}
+    for name, sigma in (("none", None), ("empty", ["", "", "", ""]), ("given", ["2", "2", "2", "2"])):
+        out = tmp_path / f"{name}.rpb"
+        assert main(["rpc", "refine", str(plane_model), str(_control(tmp_path, sigma)), str(out), "--model", "shift",
+                     "--sigma-px", "2"]) == 0
+        outputs[name] = capsys.readouterr().out
+    assert outputs["none"] == outputs["empty"].replace("empty.rpb", "none.rpb") == outputs["given"].replace(
+        "given.rpb", "none.rpb")
+    assert "a0 = 2.0000 +- " in outputs["none"] and "b0 = -1.0000 +- " in outputs["none"]
+    assert main(["rpc", "refine", str(plane_model), str(_control(tmp_path, ["1", "0", "1", "1"])),
+                 str(tmp_path / "fixed.rpb")]) == 2
+    assert "control.csv, line 3, column 'sigma': expected a positive sigma" in capsys.readouterr().err
+    assert not (tmp_path / "fixed.rpb").exists()
+
+

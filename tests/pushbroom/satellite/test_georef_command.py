@@ -68,3 +68,27 @@ def test_summary_and_bad_input(tmp_path, dimap, capsys):
     assert main(["georef", str(other)]) == 2
     assert "Dimap_Document" in capsys.readouterr().err
     assert main(["georef", str(dimap), "--to-image", str(bad), "--crs", "EPSG:0"]) == 2
+
+
+# The CSV inputs are read by the project schema (pushbroom/project/schema.py).
+
+
+@pytest.mark.parametrize("option, crs, text, column, expected", [
+    ("--to-image", "EPSG:4979", "point,x,y,z\na,21.0,45.0,0\nb,21.0,91.0,0\n", "y",
+     "expected a finite number with |value| <= 90 (deg), found '91.0'"),
+    ("--to-image", "EPSG:32634", "point,x,y,z\na,500000,5000000,0\nb,1e9,5000000,0\n", "x",
+     "expected a finite number with |value| <= 1e8 (m), found '1e9'"),
+    ("--to-ground", None, "point,col,row,h_ellipsoidal\na,10,20,0\nb,10,20,1e9\n", "h_ellipsoidal",
+     "expected a finite number with |value| <= 1e8 (m), found '1e9'"),
+    ("--to-ground", None, "point,col,row,h_ellipsoidal\na,10,20,0\n,10,20,0\n", "point",
+     "expected a value, found an empty cell"),
+])
+def test_georef_refuses_a_bad_cell_naming_file_line_and_column(tmp_path, capsys, dimap, option, crs, text, column,
+                                                                expected):
+    path = tmp_path / "input.csv"
+    path.write_text(text)
+    out = tmp_path / "out.csv"
+    assert main(["georef", str(dimap), option, str(path), "--out", str(out)] + (["--crs", crs] if crs else [])) == 2
+    err = capsys.readouterr().err
+    assert f"input.csv, line 3, column '{column}': {expected}" in err, err
+    assert "Traceback" not in err and not out.exists()
