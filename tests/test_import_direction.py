@@ -1,4 +1,5 @@
-"""``frame`` never imports ``pushbroom`` (DESIGN.md: the direction of imports)."""
+"""The direction of imports (DESIGN.md, docs/architecture.md): ``frame`` never imports ``pushbroom``,
+the frame core no frame model, and no library module the command line."""
 
 import ast
 import pkgutil
@@ -33,3 +34,68 @@ def test_importing_every_frame_module_loads_no_pushbroom_module():
     )
     completed = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert completed.returncode == 0, completed.stdout + completed.stderr
+
+
+ROOT = FRAME_DIR.parent
+#: The frame core (docs/architecture.md): the least-squares core, native code, rotations, errors.
+FRAME_CORE = ("frame.adjustment", "frame.native", "frame.rotation", "frame.errors")
+
+
+def _imported_modules(path: Path) -> list:
+    """(line, absolute module name) of every import in ``path``, relative imports resolved."""
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    package = parts[:-1]  # of a module and of a package's __init__ alike
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if isinstance(node, ast.Import):
+            found += [(node.lineno, alias.name) for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = package[: len(package) - node.level + 1] if node.level else []
+            module = ".".join(base + ([node.module] if node.module else []))
+            found.append((node.lineno, module))
+            # from . import native: the names may be modules themselves
+            found += [(node.lineno, f"{module}.{alias.name}") for alias in node.names
+                      if (ROOT / Path(*f"{module}.{alias.name}".split("."))).with_suffix(".py").exists()
+                      or (ROOT / Path(*f"{module}.{alias.name}".split(".")) / "__init__.py").exists()]
+    return found
+
+
+def _within(module: str, packages) -> bool:
+    return any(module == p or module.startswith(p + ".") for p in packages)
+
+
+def test_the_frame_core_imports_no_other_frame_module():
+    """frame.adjustment, frame.native, frame.rotation and frame.errors know nothing of cameras or blocks."""
+    offenders = []
+    for path in sorted(FRAME_DIR.rglob("*.py")):
+        module = ".".join(path.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")
+        if not _within(module, FRAME_CORE):
+            continue
+        offenders += [f"{path.relative_to(ROOT)}:{line}: {name}" for line, name in _imported_modules(path)
+                      if _within(name, ("frame",)) and name != "frame" and not _within(name, FRAME_CORE)]
+    assert offenders == []
+
+
+def test_only_the_command_line_imports_the_command_line():
+    """pushbroom.cli and pushbroom.commands wire library calls together; no library module needs them."""
+    import pushbroom
+
+    offenders = []
+    for top in (FRAME_DIR, Path(pushbroom.__file__).parent):
+        for path in sorted(top.rglob("*.py")):
+            module = ".".join(path.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")
+            if _within(module, ("pushbroom.cli", "pushbroom.commands")):
+                continue
+            offenders += [f"{path.relative_to(ROOT)}:{line}: {name}" for line, name in _imported_modules(path)
+                          if _within(name, ("pushbroom.cli", "pushbroom.commands"))]
+    assert offenders == []
+
+
+def test_the_scans_see_relative_and_nested_imports():
+    """The scans themselves, on imports known to be there: a lazy relative import inside a function
+    (frame/rotation.py) and ``from .. import native`` (frame/adjustment/codegen.py)."""
+    rotation = [name for _, name in _imported_modules(FRAME_DIR / "rotation.py")]
+    assert "frame.adjustment.codegen" in rotation
+    codegen = [name for _, name in _imported_modules(FRAME_DIR / "adjustment" / "codegen.py")]
+    assert "frame.native" in codegen
+    assert not _within("frame.collinearity", FRAME_CORE) and _within("frame.adjustment.solver", FRAME_CORE)
