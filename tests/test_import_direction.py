@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import frame
+from helpers.python_imports import is_module, module_name, source_module
 
 FRAME_DIR = Path(frame.__file__).parent
 
@@ -42,21 +43,18 @@ FRAME_CORE = ("frame.adjustment", "frame.native", "frame.rotation", "frame.error
 
 
 def _imported_modules(path: Path) -> list:
-    """(line, absolute module name) of every import in ``path``, relative imports resolved."""
-    parts = list(path.relative_to(ROOT).with_suffix("").parts)
-    package = parts[:-1]  # of a module and of a package's __init__ alike
+    """(line, absolute module name) of every import in ``path``, relative imports resolved; for
+    ``from x import y`` also ``x.y`` when that is a module."""
+    module = module_name(path, ROOT)
     found = []
     for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
         if isinstance(node, ast.Import):
             found += [(node.lineno, alias.name) for alias in node.names]
         elif isinstance(node, ast.ImportFrom):
-            base = package[: len(package) - node.level + 1] if node.level else []
-            module = ".".join(base + ([node.module] if node.module else []))
-            found.append((node.lineno, module))
-            # from . import native: the names may be modules themselves
-            found += [(node.lineno, f"{module}.{alias.name}") for alias in node.names
-                      if (ROOT / Path(*f"{module}.{alias.name}".split("."))).with_suffix(".py").exists()
-                      or (ROOT / Path(*f"{module}.{alias.name}".split(".")) / "__init__.py").exists()]
+            source = source_module(node, module, path.name == "__init__.py")
+            found.append((node.lineno, source))
+            found += [(node.lineno, f"{source}.{alias.name}") for alias in node.names
+                      if is_module(f"{source}.{alias.name}", ROOT)]
     return found
 
 
@@ -68,8 +66,7 @@ def test_the_frame_core_imports_no_other_frame_module():
     """frame.adjustment, frame.native, frame.rotation and frame.errors know nothing of cameras or blocks."""
     offenders = []
     for path in sorted(FRAME_DIR.rglob("*.py")):
-        module = ".".join(path.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")
-        if not _within(module, FRAME_CORE):
+        if not _within(module_name(path, ROOT), FRAME_CORE):
             continue
         offenders += [f"{path.relative_to(ROOT)}:{line}: {name}" for line, name in _imported_modules(path)
                       if _within(name, ("frame",)) and name != "frame" and not _within(name, FRAME_CORE)]
@@ -83,8 +80,7 @@ def test_only_the_command_line_imports_the_command_line():
     offenders = []
     for top in (FRAME_DIR, Path(pushbroom.__file__).parent):
         for path in sorted(top.rglob("*.py")):
-            module = ".".join(path.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")
-            if _within(module, ("pushbroom.cli", "pushbroom.commands")):
+            if _within(module_name(path, ROOT), ("pushbroom.cli", "pushbroom.commands")):
                 continue
             offenders += [f"{path.relative_to(ROOT)}:{line}: {name}" for line, name in _imported_modules(path)
                           if _within(name, ("pushbroom.cli", "pushbroom.commands"))]

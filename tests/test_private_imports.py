@@ -19,6 +19,7 @@ import ast
 from pathlib import Path
 
 import frame
+from helpers.python_imports import is_module, module_name, source_module
 
 ROOT = Path(frame.__file__).resolve().parent.parent
 SCANNED = ("frame", "pushbroom", "examples", "benchmarks")
@@ -29,25 +30,8 @@ def _private(name: str) -> bool:
     return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
 
 
-def _module_name(path: Path, root: Path) -> str:
-    parts = list(path.relative_to(root).with_suffix("").parts)
-    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
-
-
-def _absolute(node: ast.ImportFrom, module: str, is_package: bool) -> str:
-    """The absolute module name of ``from ... import`` in ``module``."""
-    if not node.level:
-        return node.module or ""
-    package = module.split(".") if is_package else module.split(".")[:-1]
-    base = package[: len(package) - (node.level - 1)]
-    return ".".join(base + ([node.module] if node.module else []))
-
-
 def _is_project_module(name: str, root: Path) -> bool:
-    if name.split(".")[0] not in PROJECT_PACKAGES:
-        return False
-    path = root.joinpath(*name.split("."))
-    return path.with_suffix(".py").is_file() or (path / "__init__.py").is_file()
+    return name.split(".")[0] in PROJECT_PACKAGES and is_module(name, root)
 
 
 def private_uses(source: str, module: str, is_package: bool = False, root: Path = ROOT) -> list:
@@ -57,13 +41,13 @@ def private_uses(source: str, module: str, is_package: bool = False, root: Path 
     modules = {}  # local name -> project module it is bound to
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom):
-            source_module = _absolute(node, module, is_package)
-            if source_module.split(".")[0] not in PROJECT_PACKAGES:
+            source = source_module(node, module, is_package)
+            if source.split(".")[0] not in PROJECT_PACKAGES:
                 continue
             for alias in node.names:
-                if _private(alias.name) and source_module != module:
-                    found.append((node.lineno, f"from {source_module} import {alias.name}"))
-                full = f"{source_module}.{alias.name}"
+                if _private(alias.name) and source != module:
+                    found.append((node.lineno, f"from {source} import {alias.name}"))
+                full = f"{source}.{alias.name}"
                 if _is_project_module(full, root):
                     modules[alias.asname or alias.name] = full
         elif isinstance(node, ast.Import):
@@ -100,7 +84,7 @@ def test_no_module_uses_a_private_name_of_another_module():
     offenders = []
     for top in SCANNED:
         for path in sorted((ROOT / top).rglob("*.py")):
-            module = _module_name(path, ROOT)
+            module = module_name(path, ROOT)
             for line, text in private_uses(path.read_text(), module, path.name == "__init__.py"):
                 offenders.append(f"{path.relative_to(ROOT)}:{line}: {text}")
     assert offenders == [], "private names used across modules:\n" + "\n".join(offenders)
