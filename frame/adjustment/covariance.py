@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import InputError
 from . import kernels
 from .linear_solvers import factorize
-from .normal_equations import Linearization, NormalEquationStructure, ReducedSystem, _incidence_pairs
+from .normal_equations import Linearization, NormalEquationStructure, ReducedSystem, incidence_pairs
 from .scatter import scatter_add
 
 __all__ = ["Cofactors", "cofactors", "MAX_DENSE_REDUCED"]
@@ -121,7 +121,7 @@ def _point_cofactors_numpy(st, eliminated, w_incidence, v_inv, q_rr):
     for sa, (points_a, nodes_a) in enumerate(eliminated.incidences):
         acc = np.zeros((len(points_a), st.reduced_sets[sa].tangent_dim, eliminated.dim))
         for sb, (points_b, nodes_b) in enumerate(eliminated.incidences):
-            ia, ib = _incidence_pairs(points_a, points_b, same=False)
+            ia, ib = incidence_pairs(points_a, points_b, same=False)
             if len(ia) == 0:
                 continue
             blocks = _gather(q_rr, st, sa, nodes_a[ia], sb, nodes_b[ib])
@@ -150,7 +150,7 @@ def _point_cofactors_compiled(st, eliminated, w_incidence, v_inv, q_rr):
         ka = st.reduced_sets[sa].tangent_dim
         acc = np.zeros((len(points_a), ka, d))
         for sb, (points_b, nodes_b) in enumerate(eliminated.incidences):
-            ia, ib = _incidence_pairs(points_a, points_b, same=False)
+            ia, ib = incidence_pairs(points_a, points_b, same=False)
             if len(ia) == 0:
                 continue
             base = st.node_offsets(sa, nodes_a[ia]) * n_r + st.node_offsets(sb, nodes_b[ib])

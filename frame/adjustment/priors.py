@@ -15,7 +15,7 @@ from __future__ import annotations
 import casadi as ca
 
 from .data_layout import DataLayout
-from .manifolds import Euclidean, PoseOPK, rotation_sx
+from .manifolds import Euclidean, PositionRotation, rotation_sx
 from .problem import ResidualKind, residual_kind
 
 __all__ = ["euclidean_prior_kind", "pose_prior_kind", "opk_sx", "POSE_PRIOR_DATA"]
@@ -53,5 +53,5 @@ def pose_prior_kind() -> ResidualKind:
         angles = opk_sx(rotation_sx(pose))
         return ca.vertcat(pose[0:3] - observed.position, _wrap(angles - observed.opk))
 
-    return residual_kind(("prior_pose",), lambda: ResidualKind("prior_pose_opk", [PoseOPK()], POSE_PRIOR_DATA.size,
+    return residual_kind(("prior_pose",), lambda: ResidualKind("prior_pose_opk", [PositionRotation()], POSE_PRIOR_DATA.size,
                                                                residual))

@@ -42,7 +42,7 @@ def load_linescan(config: dict, path):
         s["id"], s["focal_length"], s["pixel_size"], s["detectors"], s["line_period"],
         [CcdLine(line["id"], line["x"], line["y_offset"])], tuple(s["principal_point"])))
     trajectory = read_trajectory_samples(_file(values["trajectory"], at.key("trajectory")), strip=values["strip"],
-                                         order=values["interpolation_order"])
+                                         degree=values["interpolation_order"])
     if values["boresight"] is not None:
         trajectory = BoresightTrajectory(trajectory, rotation_matrix(*np.radians(values["boresight"])))
     return at.key("crs").checked(lambda: LineScanSensor(sensor, line["id"], values["time0"], trajectory,
@@ -82,7 +82,7 @@ def load_empirical(config: dict, path):
 def empirical_model_toml(model, width: int, height: int, crs="local") -> str:
     """The model file (``type = "dlt"`` / ``"affine"``) of a fitted DLTModel or AffineModel."""
     from ..empirical import AffineModel, DLTModel
-    from .crs import as_crs, crs_label
+    from .crs_transforms import as_crs, crs_label
 
     if not isinstance(model, (DLTModel, AffineModel)):
         raise InputError(f"empirical_model_toml: expected a DLTModel or AffineModel, found {type(model).__name__}")

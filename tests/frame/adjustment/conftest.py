@@ -119,11 +119,11 @@ def two_point_sets_problem(bundle):
 
 
 def _offset_kind():
-    from frame.adjustment.manifolds import Euclidean, PoseOPK
+    from frame.adjustment.manifolds import Euclidean, PositionRotation
     from frame.adjustment.problem import ResidualKind, residual_kind
 
     return residual_kind(("test_offset_of_two_images",), lambda: ResidualKind(
-        "test_offset_of_two_images", [PoseOPK(), Euclidean(2)], 2,
+        "test_offset_of_two_images", [PositionRotation(), Euclidean(2)], 2,
         lambda blocks, data: blocks[0][0:2] + blocks[1] - data))
 
 

@@ -160,11 +160,11 @@ def dense_statistics(problem):
 
 def _tangent_difference(pset, other):
     """Tangent difference (n, k) of two values of one set: positions and Euclidean values subtracted,
-    rotations (PoseOPK) as the rotation vector of M_a M_b^T."""
-    from frame.adjustment.manifolds import PoseOPK
+    rotations (PositionRotation) as the rotation vector of M_a M_b^T."""
+    from frame.adjustment.manifolds import PositionRotation
     from scipy.spatial.transform import Rotation
 
-    if not isinstance(pset.manifold, PoseOPK):
+    if not isinstance(pset.manifold, PositionRotation):
         return pset.values - other.values
     a, b = pset.values[:, 3:].reshape(-1, 3, 3), other.values[:, 3:].reshape(-1, 3, 3)
     return np.hstack([pset.values[:, :3] - other.values[:, :3], Rotation.from_matrix(a @ b.transpose(0, 2, 1)).as_rotvec()])
