@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from frame.adjustment.statistics import difference_table
+from frame.adjustment.accuracy import difference_table
 from frame.bundle import adjust_block
 from pushbroom.project import read_project
 from pushbroom.simulate import FrameBlockSpec, simulate_frame_block

@@ -179,6 +179,10 @@ class AdjustmentSettings:
         ``robust_a``, ``robust_b`` applied to standardised residuals; ``huber`` uses ``huber_k``.
     snooping : bool
         Baarda data snooping with critical value ``snooping_critical`` (3.29 by default).
+    variance_components : bool
+        Estimate one variance factor per observation group (image points per camera or sensor,
+        GNSS positions, IMU attitudes, control points, each constraint group) by Foerstner's
+        iteration (:mod:`frame.adjustment.variance_components`).
     """
 
     max_iterations: int = 50
@@ -190,6 +194,7 @@ class AdjustmentSettings:
     snooping_critical: float = 3.29
     snooping_max_removed: int = 50
     tolerance: float = 1e-8
+    variance_components: bool = False
 
 
 @dataclass

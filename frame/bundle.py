@@ -32,15 +32,17 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .adjustment.covariance import MAX_DENSE_REDUCED, cofactors
+from .adjustment.covariance import cofactors
 from .adjustment.manifolds import Euclidean, PositionRotation
 from .adjustment.normal_equations import Linearization, NormalEquationStructure
 from .adjustment.priors import POSE_PRIOR_DATA, euclidean_prior_kind, pose_prior_kind
-from .adjustment.problem import ParameterSet, Problem, ResidualGroup
-from .adjustment.reliability import redundancy_numbers, w_statistics
+from .adjustment.problem import ObservationGroup, ParameterSet, Problem, ResidualGroup
+from .adjustment.reliability import observation_tests
 from .adjustment.robust import RobustWeighting
 from .adjustment.solver import SolverOptions, solve
-from .adjustment.statistics import difference_table
+from .adjustment.accuracy import difference_table
+from .adjustment.statistics import AdjustmentStatistics, adjustment_statistics, redundancy_of, sigma0_of
+from .adjustment.variance_components import estimate_variance_components
 from .block import FrameBlock
 from .bundle_residuals import COLLINEARITY_DATA, ap_data, frame_collinearity_ap_kind, frame_collinearity_kind
 from .camera import FrameCamera
@@ -53,7 +55,7 @@ from .systematic_errors import earth_curvature_correction, refraction_correction
 
 __all__ = ["BundleOptions", "FrameBundle", "FrameImages", "BundleResult", "build_bundle", "adjust_block", "check_datum",
            "data_snooping", "sigma_parts", "refuse_without_observations", "redundancy_of", "opk_covariance",
-           "solve_and_snoop", "solve_components", "NEAR_FIXED_ANGLE_RAD"]
+           "solve_and_snoop", "solve_components", "solve_block", "BlockSolution", "NEAR_FIXED_ANGLE_RAD"]
 
 #: Sigma used where an attitude angle is fixed (0) but the other angles are not: a rotation
 #: vector increment cannot hold a single Euler angle, so such an angle is a very tight observation.
@@ -67,20 +69,25 @@ class BundleOptions:
     Attributes
     ----------
     solver : SolverOptions
-    covariance : bool or None
-        Posterior covariances of EO, interior and points (None: when the reduced system is small
-        enough for a dense inverse).
+    covariance : bool
+        Posterior cofactors (sigmas of every parameter, redundancy numbers, w-tests,
+        reliability) by selected inversion of the factor of the reduced normal equations, at any
+        block size; False: sigma0 and the residuals only.
     snooping : bool
         Baarda data snooping on the image observations.
     snooping_critical : float
     snooping_max_removed : int
+    variance_components : bool
+        Estimate one variance factor per observation group (Foerstner's iteration,
+        :mod:`frame.adjustment.variance_components`); needs the cofactors, computed for it.
     """
 
     solver: SolverOptions = field(default_factory=SolverOptions)
-    covariance: bool | None = None
+    covariance: bool = True
     snooping: bool = False
     snooping_critical: float = 3.29
     snooping_max_removed: int = 50
+    variance_components: bool = False
 
     @classmethod
     def from_settings(cls, settings) -> "BundleOptions":
@@ -93,6 +100,7 @@ class BundleOptions:
             snooping=settings.snooping,
             snooping_critical=settings.snooping_critical,
             snooping_max_removed=settings.snooping_max_removed,
+            variance_components=settings.variance_components,
         )
 
 
@@ -241,7 +249,9 @@ class FrameImages(ImageComponent):
         problem.add_residual_group(ResidualGroup(
             "image_points", kind, sets, indices, data, self.sigma_mm,
             labels={"point": points.ids[point_index], "image": np.asarray(images.ids, dtype=str)[self.obs_image]},
-            robust=True))
+            robust=True, observation_groups=[
+                ObservationGroup(f"image points, camera {c}", np.flatnonzero(self.obs_camera == ci))
+                for ci, c in enumerate(self.camera_ids) if np.any(self.obs_camera == ci)]))
         # P2: GNSS/IMU exterior orientation observations.
         observed_eo = np.flatnonzero(np.any(np.isfinite(self.eo_prior), axis=1))
         if len(observed_eo):
@@ -251,7 +261,9 @@ class FrameImages(ImageComponent):
                 POSE_PRIOR_DATA.pack(len(observed_eo), position=np.asarray(images.position, dtype=float)[observed_eo],
                                      opk=np.asarray(images.opk_rad, dtype=float)[observed_eo]),
                 self.eo_prior[observed_eo] if covariance is None else None, covariance=covariance,
-                labels={"image": np.asarray(images.ids, dtype=str)[observed_eo]}))
+                labels={"image": np.asarray(images.ids, dtype=str)[observed_eo]},
+                observation_groups=[ObservationGroup("GNSS positions", components=(0, 1, 2)),
+                                    ObservationGroup("IMU attitudes", components=(3, 4, 5))]))
 
     def eo_covariance(self, rows):
         """6 x 6 covariance blocks of the GNSS/IMU observations of images ``rows``, or None.
@@ -278,7 +290,8 @@ class FrameImages(ImageComponent):
             problem.add_residual_group(ResidualGroup(
                 "interior_observations", euclidean_prior_kind(3), ["interior"], [observed_cameras],
                 self.interior[observed_cameras], self.interior_prior[observed_cameras],
-                labels={"camera": [camera_ids[i] for i in observed_cameras]}))
+                labels={"camera": [camera_ids[i] for i in observed_cameras]},
+                observation_groups=[ObservationGroup("interior orientation observations")]))
         # Additional parameters as observations.
         observed_ap = (np.flatnonzero(np.any(np.isfinite(self.ap_prior), axis=1)) if self.distinct
                        else np.zeros(0, dtype=int))
@@ -286,7 +299,8 @@ class FrameImages(ImageComponent):
             problem.add_residual_group(ResidualGroup(
                 "self_calibration_observations", euclidean_prior_kind(self.ap_size), ["self_calibration"],
                 [observed_ap], self.ap_internal[observed_ap], self.ap_prior[observed_ap, :self.ap_size],
-                labels={"camera": [camera_ids[i] for i in observed_ap]}))
+                labels={"camera": [camera_ids[i] for i in observed_ap]},
+                observation_groups=[ObservationGroup("self-calibration observations")]))
 
 
     def datum_anchors(self, problem):
@@ -432,6 +446,10 @@ class BundleResult:
     #: Results of the block's other image components by name (``"satellite"``:
     #: :class:`pushbroom.satellite.adjustment.SatelliteResult`).
     components: dict = field(default_factory=dict)
+    #: The core's statistics of the adjustment (:class:`frame.adjustment.statistics.AdjustmentStatistics`):
+    #: sigma0, observation groups and their variance components, per observation r, w, MDB and
+    #: its effects, the cofactor blocks of every parameter set.
+    statistics: AdjustmentStatistics = None
 
 
 def opk_covariance(rotations: np.ndarray, tangent_cov: np.ndarray) -> np.ndarray:
@@ -451,14 +469,6 @@ def opk_covariance(rotations: np.ndarray, tangent_cov: np.ndarray) -> np.ndarray
         diff = np.arctan2(np.sin(plus - minus), np.cos(plus - minus))
         jac[:, :, k] = diff / (2 * h)
     return jac @ tangent_cov @ jac.transpose(0, 2, 1)
-
-
-def redundancy_of(problem: Problem) -> int:
-    rows = sum(int(np.sum(np.isfinite(g.sigma) & g.active[:, None])) for g in problem.residual_groups)
-    unknowns = sum(int(p.free.sum()) for p in problem.parameter_sets.values())
-    return rows - unknowns
-
-
 
 
 def undetermined_points(problem: Problem, image_groups: list, candidates) -> np.ndarray:
@@ -523,8 +533,7 @@ def data_snooping(problem: Problem, structure: NormalEquationStructure, summary,
         worst_value, worst = 0.0, None
         for g in group_indices:
             group = problem.residual_groups[g]
-            r = redundancy_numbers(structure, lin, q, g)
-            w = w_statistics(lin.raw_residuals[g], group.sigma, r)
+            w = observation_tests(structure, lin, q, g, effects=False).w
             magnitude = np.where(group.active, np.nanmax(np.abs(np.nan_to_num(w, nan=0.0)), axis=1), 0.0)
             if len(magnitude) and magnitude.max() > worst_value:
                 worst_value, worst = float(magnitude.max()), (g, int(np.argmax(magnitude)))
@@ -572,8 +581,7 @@ def solve_and_snoop(problem: Problem, options: BundleOptions, image_groups: list
         structure, summary, blunders, dropped = data_snooping(problem, structure, summary, options, image_groups)
         redundancy = redundancy_of(problem)
     lin = Linearization(structure, summary.weights)
-    sigma0 = float(np.sqrt(2.0 * lin.cost() / redundancy)) if redundancy > 0 else float("nan")
-    return structure, summary, blunders, redundancy, lin, sigma0, dropped
+    return structure, summary, blunders, redundancy, lin, sigma0_of(2.0 * lin.cost(), redundancy), dropped
 
 
 def solve_components(problem: Problem, options: BundleOptions, image_groups: list, components: list):
@@ -591,11 +599,82 @@ def solve_components(problem: Problem, options: BundleOptions, image_groups: lis
         return structure, summary, blunders, redundancy, lin, sigma0, dropped
     first = summary
     structure, summary, more, redundancy, lin, sigma0, more_dropped = solve_and_snoop(problem, options, image_groups)
-    summary = replace(
-        summary, iterations=first.iterations + summary.iterations, initial_cost=first.initial_cost,
-        cost_history=list(first.cost_history) + list(summary.cost_history),
-        seconds={k: first.seconds.get(k, 0.0) + v for k, v in summary.seconds.items()})
-    return structure, summary, blunders + more, redundancy, lin, sigma0, dropped + more_dropped
+    return structure, merged_summary(first, summary), blunders + more, redundancy, lin, sigma0, dropped + more_dropped
+
+
+def merged_summary(first, then):
+    """One summary of two successive solutions: iterations, costs and seconds of both, the end of ``then``."""
+    return replace(
+        then, iterations=first.iterations + then.iterations, initial_cost=first.initial_cost,
+        cost_history=list(first.cost_history) + list(then.cost_history),
+        seconds={k: first.seconds.get(k, 0.0) + v for k, v in then.seconds.items()})
+
+
+@dataclass
+class BlockSolution:
+    """A solved block: what :func:`solve_block` found, for the models to turn into their results.
+
+    ``q`` the cofactors (None without covariances), ``statistics`` the core's
+    :class:`~frame.adjustment.statistics.AdjustmentStatistics`, ``blunders`` and ``dropped`` as
+    :func:`data_snooping` returns them.
+    """
+
+    structure: NormalEquationStructure
+    summary: object
+    blunders: list
+    lin: Linearization
+    q: object
+    statistics: AdjustmentStatistics
+    dropped: list
+
+    @property
+    def redundancy(self) -> int:
+        return self.statistics.redundancy
+
+    @property
+    def sigma0(self) -> float:
+        return self.statistics.sigma0
+
+    @property
+    def covariance_sigma0(self) -> float:
+        """The sigma0 the cofactors are scaled by (a posteriori; the a priori 1 when r = 0)."""
+        return float(np.sqrt(self.statistics.covariance_scale))
+
+
+def solve_block(problem: Problem, options: BundleOptions, image_groups: list, components: list,
+                covariance: bool | None = None) -> BlockSolution:
+    """Solve a block (:func:`solve_components`), then its cofactors and statistics, with variance components if asked.
+
+    ``covariance`` overrides ``options.covariance``.  With ``options.variance_components`` the
+    variances of every observation group are estimated (Foerstner's iteration, each step a
+    solution with :func:`solve_components` at the new weights); the returned solution is the
+    last one, whose statistics carry the estimate.
+    """
+    want = options.covariance if covariance is None else covariance
+    state = {}
+
+    def adjust(first: bool):
+        if first and state:  # the solution already made
+            return problem, state["stats"], state["solved"]
+        solved = solve_components(problem, options, image_groups, components)
+        if state:  # a further solution at new weights: the summary and the removals of all of them
+            before = state["solved"]
+            solved = (solved[0], merged_summary(before[1], solved[1]), before[2] + solved[2], *solved[3:6],
+                      before[6] + solved[6])
+        structure, summary, _, _, lin, _, _ = solved
+        q = cofactors(structure, lin, options.solver.linear_solver) if (want or options.variance_components) else None
+        stats = adjustment_statistics(structure, lin, q, weights=summary.weights)
+        state.update(solved=solved, q=q, stats=stats)
+        return problem, stats, solved
+
+    _, stats, solved = adjust(False)
+    if options.variance_components:
+        _, stats, solved = estimate_variance_components(adjust)
+    structure, summary, blunders, _, lin, _, dropped = solved
+    q = state["q"] if want else None
+    if not want:
+        stats.tests = stats.cofactor_blocks = None
+    return BlockSolution(structure, summary, blunders, lin, q, stats, dropped)
 
 
 def adjust_block(block: FrameBlock, options: BundleOptions | None = None, bundle: FrameBundle | None = None) -> BundleResult:
@@ -622,16 +701,13 @@ def adjust_block(block: FrameBlock, options: BundleOptions | None = None, bundle
     has_frame = "eo" in problem.parameter_sets
     check_block_datum(bundle.assembly)
     image_groups = bundle.assembly.image_group_indices()
-    structure, summary, blunders, redundancy, lin, sigma0, dropped = solve_components(
-        problem, options, image_groups, components)
-    want_covariance = options.covariance if options.covariance is not None else structure.n_reduced <= MAX_DENSE_REDUCED
-    s0 = sigma0 if np.isfinite(sigma0) else 1.0
-    q = cofactors(structure, lin, options.solver.linear_solver) if want_covariance else None
+    solution = solve_block(problem, options, image_groups, components)
+    structure, summary, blunders, lin, q, stats = (solution.structure, solution.summary, solution.blunders,
+                                                   solution.lin, solution.q, solution.statistics)
+    sigma0, redundancy, dropped, s0 = solution.sigma0, solution.redundancy, solution.dropped, solution.covariance_sigma0
 
     pts = problem.parameter_sets["points"]
-    points_sigma = np.full((len(pts), 3), np.nan)
-    if q is not None:
-        points_sigma = s0 * np.sqrt(np.maximum(np.einsum("nii->ni", q.points), 0.0))
+    points_sigma = stats.sigmas("points") if q is not None else np.full((len(pts), 3), np.nan)
     # Zero sigmas of fixed coordinates are exact; dropped points are not determined at all.
     points_sigma = np.where(pts.free, points_sigma, 0.0)
     points_xyz = pts.values.copy()
@@ -639,8 +715,8 @@ def adjust_block(block: FrameBlock, options: BundleOptions | None = None, bundle
     points_sigma[lost] = np.nan
     points_xyz[lost] = np.nan
 
-    frame = _frame_results(bundle, structure, q, s0, lin) if has_frame else _no_frame_results()
-    extra = {c.name: c.results(problem, structure, q, sigma0, lin) for c in components}
+    frame = _frame_results(bundle, stats, lin) if has_frame else _no_frame_results()
+    extra = {c.name: c.results(problem, structure, q, sigma0, lin, stats) for c in components}
     extra = {name: value for name, value in extra.items() if value is not None}
     every_residual = ([frame["residuals_px"][frame["active"]]] if has_frame else []) + [
         r.residuals_px[r.active] for r in extra.values() if hasattr(r, "residuals_px")]
@@ -658,7 +734,7 @@ def adjust_block(block: FrameBlock, options: BundleOptions | None = None, bundle
         out = difference_table(pts.values[indices], reference)
         return {"rmse": out["rmse"], "max_abs": out["max_abs"]}
 
-    self_calibration = _analyse_self_calibration(bundle, structure, q, sigma0, redundancy) if has_frame else []
+    self_calibration = _analyse_self_calibration(bundle, structure, q, s0, redundancy) if has_frame else []
     return BundleResult(
         bundle=bundle,
         summary=summary,
@@ -687,10 +763,11 @@ def adjust_block(block: FrameBlock, options: BundleOptions | None = None, bundle
         self_calibration=self_calibration,
         dropped_points=[{"point": d["point"], "reason": d["reason"]} for d in dropped],
         components=extra,
+        statistics=stats,
     )
 
 
-def _frame_results(bundle: FrameBundle, structure, q, s0: float, lin) -> dict:
+def _frame_results(bundle: FrameBundle, stats: AdjustmentStatistics, lin) -> dict:
     """EO, interior orientation with sigmas and the image-point residuals (px), w and r of the frame images."""
     problem = bundle.problem
     group_index = [g.name for g in problem.residual_groups].index("image_points")
@@ -701,16 +778,14 @@ def _frame_results(bundle: FrameBundle, structure, q, s0: float, lin) -> dict:
     eo_sigma = np.full((len(eo), 6), np.nan)
     interior_sigma = np.full((len(interior), 3), np.nan)
     w = r = None
-    if q is not None:
-        s_eo = structure.set_index["eo"]
-        tangent = q.reduced_block(s_eo, np.arange(len(eo)))
-        eo_sigma[:, 0:3] = s0 * np.sqrt(np.einsum("nii->ni", tangent[:, 0:3, 0:3]))
+    if stats.cofactor_blocks is not None:
+        tangent = stats.covariance("eo")
+        eo_sigma[:, 0:3] = np.sqrt(np.maximum(np.einsum("nii->ni", tangent[:, 0:3, 0:3]), 0.0))
         opk_cov = opk_covariance(eo.values[:, 3:12].reshape(-1, 3, 3), tangent[:, 3:6, 3:6])
-        eo_sigma[:, 3:6] = s0 * np.sqrt(np.maximum(np.einsum("nii->ni", opk_cov), 0.0))
-        s_int = structure.set_index["interior"]
-        interior_sigma = s0 * np.sqrt(np.einsum("nii->ni", q.reduced_block(s_int, np.arange(len(interior)))))
-        r = redundancy_numbers(structure, lin, q, group_index)
-        w = w_statistics(lin.raw_residuals[group_index], image_group.sigma, r)
+        eo_sigma[:, 3:6] = np.sqrt(np.maximum(np.einsum("nii->ni", opk_cov), 0.0))
+        interior_sigma = stats.sigmas("interior")
+        tests = stats.tests["image_points"]
+        r, w = tests.redundancy, tests.w
     # Residuals in pixels: v = adjusted - measured; col follows x, row runs against y.
     raw_mm = lin.raw_residuals[group_index]
     pixel = np.array([c.pixel_size_mm for c in bundle.cameras])[image_group.indices[1]]
@@ -735,13 +810,15 @@ _EO_LABELS = ("X_c", "Y_c", "Z_c", "rot_x", "rot_y", "rot_z")
 _INTERIOR_LABELS = ("focal_length", "x0", "y0")
 
 
-def _analyse_self_calibration(bundle: FrameBundle, structure, q, sigma0: float, redundancy: int) -> list:
-    """Values, sigmas, t-values and flagged correlations of every camera's additional parameters."""
+def _analyse_self_calibration(bundle: FrameBundle, structure, q, s0: float, redundancy: int) -> list:
+    """Values, sigmas, t-values and flagged correlations of every camera's additional parameters.
+
+    ``s0``: the sigma0 of the covariances (:attr:`BlockSolution.covariance_sigma0`).
+    """
     problem = bundle.problem
     if "self_calibration" not in problem.parameter_sets:
         return []
     ap = problem.parameter_sets["self_calibration"]
-    s0 = sigma0 if np.isfinite(sigma0) else 1.0
     try:
         weighted_group = problem.group("self_calibration_observations")
     except KeyError:
@@ -763,15 +840,15 @@ def _analyse_self_calibration(bundle: FrameBundle, structure, q, sigma0: float, 
         cov = None
         others = []
         if q is not None:
-            qr = q.reduced
             rows_ap = structure.node_offsets(structure.set_index["self_calibration"], np.array([ci]))[0] + np.arange(n)
-            cov = s0**2 * qr[np.ix_(rows_ap, rows_ap)]
+            cov = s0**2 * q.reduced_submatrix(rows_ap)
             images = np.flatnonzero(image_camera == ci)
             eo_rows = (structure.node_offsets(structure.set_index["eo"], images)[:, None] + np.arange(6)).ravel()
             eo_labels = [f"{bundle.block.images.ids[i]}.{lab}" for i in images for lab in _EO_LABELS]
             int_rows = structure.node_offsets(structure.set_index["interior"], np.array([ci]))[0] + np.arange(3)
             for labels, rows in ((eo_labels, eo_rows), (list(_INTERIOR_LABELS), int_rows)):
-                others.append((labels, s0**2 * qr[np.ix_(rows_ap, rows)], s0**2 * np.diag(qr)[rows]))
+                others.append((labels, s0**2 * q.reduced_submatrix(rows_ap, rows),
+                               s0**2 * q.reduced_entries(rows, rows)))
         out.append(self_calibration_analysis(
             bundle.camera_ids[ci], model, factor, ap.values[ci], status, cov, others, redundancy))
     return out

@@ -30,7 +30,7 @@ import numpy as np
 
 from .adjustment.manifolds import Euclidean
 from .adjustment.priors import euclidean_prior_kind
-from .adjustment.problem import ParameterSet, Problem, ResidualGroup
+from .adjustment.problem import ObservationGroup, ParameterSet, Problem, ResidualGroup
 from .errors import InputError, NotSolvableError
 from .intersection import intersect_points
 
@@ -251,10 +251,12 @@ class ImageComponent:
         """
         return False
 
-    def results(self, problem: Problem, structure, q, sigma0: float, linearization):
+    def results(self, problem: Problem, structure, q, sigma0: float, linearization, statistics=None):
         """The component's own results after the adjustment (None: the block's results say it all).
 
-        ``q`` the cofactors (None without covariances), ``sigma0`` the block's.
+        ``q`` the cofactors (None without covariances), ``sigma0`` the block's, ``statistics`` the
+        block's :class:`frame.adjustment.statistics.AdjustmentStatistics` (its tests are the
+        component's redundancy numbers and w-tests).
         """
         return None
 
@@ -436,7 +438,8 @@ def assemble(ground_points, components: list, *, failure_note: str = "the approx
         problem.add_residual_group(ResidualGroup(
             "control_points", euclidean_prior_kind(3), ["points"], [observed_points], xyz[observed_points],
             point_prior[observed_points] if covariance is None else None, covariance=covariance,
-            labels={"point": points.ids[observed_points]}))
+            labels={"point": points.ids[observed_points]},
+            observation_groups=[ObservationGroup("control points")]))
     for component in components:
         component.add_constraints(problem)
     return Assembly(problem, points, list(components), keep, point_index)

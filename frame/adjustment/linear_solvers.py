@@ -29,7 +29,7 @@ import scipy.sparse.linalg as spla
 
 from ..errors import NotSolvableError
 
-__all__ = ["factorize", "available_backends", "default_backend"]
+__all__ = ["factorize", "cholesky_factor", "available_backends", "default_backend"]
 
 #: Relative pivot below which a matrix is treated as singular.
 RANK_TOLERANCE = 1e-10
@@ -292,6 +292,78 @@ def _rank_message(columns, names):
         f"the normal equations are singular: {len(columns)} unknown(s) are not determined by the observations "
         f"(datum defect or singular geometry): {', '.join(shown)}{more}"
     )
+
+
+def cholesky_factor(matrix: sp.spmatrix, backend: str | None = None):
+    """The explicit sparse Cholesky factor of a symmetric positive definite matrix.
+
+    P A P^T = L L^T with L lower triangular (its diagonal positive) and a fill-reducing
+    permutation P, for the selected inversion of :mod:`frame.adjustment.selected_inversion`.
+
+    - ``cholmod``: CHOLMOD's supernodal factor (cvxopt), analysed afresh (extracting the factor
+      turns CHOLMOD's object into a symbolic one, so the solver's cached analysis is not used);
+    - ``scipy``: SuperLU's LDL^T of the Jacobi-equilibrated matrix D^-1/2 A D^-1/2 in symmetric
+      mode (minimum-degree ordering of A + A^T, diagonal pivots), L_A = D_p^1/2 L_E diag(U)^1/2;
+    - ``cholespy`` exposes no factor: CHOLMOD's is taken when cvxopt is installed, else SuperLU's.
+
+    Parameters
+    ----------
+    matrix : scipy.sparse matrix (n, n)
+    backend : {"cholmod", "cholespy", "scipy"} or None
+        None: the fastest installed.
+
+    Returns
+    -------
+    (L, p) : scipy.sparse.csc_matrix (n, n), ndarray of int (n,)
+        With A[p][:, p] = L L^T.
+
+    Raises
+    ------
+    NotSolvableError
+        The matrix is not positive definite.
+    """
+    backend = backend or default_backend()
+    if backend == "cholespy":
+        backend = "cholmod" if "cholmod" in available_backends() else "scipy"
+    matrix = sp.csr_matrix(matrix)
+    n = matrix.shape[0]
+    if n == 0:
+        return sp.csc_matrix((0, 0)), np.zeros(0, dtype=np.int64)
+    if backend == "cholmod":
+        import cvxopt
+        from cvxopt import cholmod
+
+        lower = sp.tril(matrix).tocoo()
+        spmatrix = cvxopt.spmatrix(cvxopt.matrix(np.ascontiguousarray(lower.data, dtype=float)),
+                                   cvxopt.matrix(lower.row.astype(np.int64)), cvxopt.matrix(lower.col.astype(np.int64)),
+                                   (n, n))
+        symbolic = cholmod.symbolic(spmatrix, uplo="L")
+        try:
+            cholmod.numeric(spmatrix, symbolic)
+        except ArithmeticError as exc:
+            raise NotSolvableError(f"the reduced normal equations are not positive definite (column {exc})") from exc
+        order = cvxopt.matrix(np.arange(n, dtype=float))
+        cholmod.solve(symbolic, order, sys=7)  # P b for b = (0, ..., n-1): p
+        permutation = np.rint(np.array(order).ravel()).astype(np.int64)
+        factor = cholmod.getfactor(symbolic)
+        values = np.array(factor.V).ravel()
+        rows, cols = np.array(factor.I).ravel(), np.array(factor.J).ravel()
+        return sp.csc_matrix((values, (rows, cols)), shape=(n, n)), permutation
+    if backend != "scipy":
+        raise ValueError(f"backend must be one of {available_backends()}, found {backend!r}")
+    csc = matrix.tocsc()
+    diagonal = csc.diagonal()
+    if np.any(~(diagonal > 0)):
+        raise NotSolvableError("the reduced normal equations are not positive definite (a diagonal entry <= 0)")
+    scale = 1.0 / np.sqrt(diagonal)
+    equilibrated = (sp.diags(scale) @ csc @ sp.diags(scale)).tocsc()
+    lu = _splu(equilibrated)
+    pivots = lu.U.diagonal()
+    if np.any(~(pivots > 0)):
+        raise NotSolvableError("the reduced normal equations are not positive definite (a pivot <= 0)")
+    permutation = np.argsort(lu.perm_c)  # SymmetricMode: perm_r == perm_c
+    lower = sp.diags(np.sqrt(diagonal[permutation])) @ lu.L.tocsc() @ sp.diags(np.sqrt(pivots))
+    return lower.tocsc(), permutation.astype(np.int64)
 
 
 def factorize(matrix: sp.spmatrix, check_rank: bool = False, backend: str | None = None, names=None):

@@ -316,6 +316,33 @@ class NormalEquationStructure:
         """Global reduced index of the first tangent coordinate of each node."""
         return self.set_offset[set_index] + nodes * self.reduced_sets[set_index].tangent_dim
 
+    def find_slots(self, sa: int, nodes_a, sb: int, nodes_b):
+        """Where the blocks at (node_a of set sa, node_b of set sb) of S are stored, if they are.
+
+        Returns
+        -------
+        (pair, slots, transposed, found)
+            The canonical set pair (its slot table), the slot of every block, True where the
+            stored block is the transpose of the one asked for (the sets or, in one set, the
+            nodes come the other way round), and False where S has no such block (slot 0 then).
+        """
+        nodes_a = np.asarray(nodes_a, dtype=np.int64)
+        nodes_b = np.asarray(nodes_b, dtype=np.int64)
+        if sa > sb:
+            transposed = np.ones(len(nodes_a), dtype=bool)
+            sa, sb, nodes_a, nodes_b = sb, sa, nodes_b, nodes_a
+        elif sa == sb:
+            transposed = nodes_a > nodes_b
+            nodes_a, nodes_b = np.minimum(nodes_a, nodes_b), np.maximum(nodes_a, nodes_b)
+        else:
+            transposed = np.zeros(len(nodes_a), dtype=bool)
+        pair = (sa, sb)
+        table = self.slot_tables.get(pair, np.zeros(0, np.int64))
+        key = nodes_a * len(self.reduced_sets[sb]) + nodes_b
+        at = np.minimum(np.searchsorted(table, key), max(len(table) - 1, 0))
+        found = (table[at] == key) if len(table) else np.zeros(len(key), dtype=bool)
+        return pair, np.where(found, at, 0), transposed, found
+
     def new_slot_arrays(self) -> dict:
         out = {}
         for pair, table in self.slot_tables.items():
@@ -595,17 +622,17 @@ class ReducedSystem:
             diag[(offsets[:, None] + np.arange(k)).ravel()] += np.einsum("nii->ni", blocks).ravel()
         return diag
 
-    def solve(self, damping: float, factorize, check_rank: bool = False):
-        """Solve the damped system; returns (dr, de, info).
+    def reduce(self, damping: float):
+        """The damped reduced system: (S, rhs, V^-1 per eliminated set, b_e per eliminated set).
 
-        ``de`` holds the step of every eliminated set (a list, in the order of
-        ``structure.eliminated_sets``), ``info`` the factor, S and the inverse V blocks (a list).
-        Marquardt damping: D = diag(N), floored so that unobserved free coordinates stay regular.
+        S = U + lambda D - sum_e W_e V_e^-1 W_e^T as CSR (a unit row and column for every fixed
+        coordinate), rhs = b_r - sum_e W_e V_e^-1 b_e (0 at fixed coordinates); the V^-1 blocks
+        are of the damped V, the b_e have their fixed coordinates zeroed.  Marquardt damping:
+        D = diag(N), floored so that unobserved free coordinates stay regular.
         """
         st = self.structure
         free_r = st.reduced_free
         d_u = np.where(free_r, damping * np.maximum(self.u_diagonal, 1e-12), 1.0)
-        d_u = np.where(free_r, d_u, 1.0)
         slots = {pair: array.copy() for pair, array in self.slots_u.items()}
         rhs = self.b_r.copy()
         compiled = kernels.available()
@@ -614,12 +641,21 @@ class ReducedSystem:
             V_inv, b_e = self._eliminate(e, eliminated, damping, slots, rhs, compiled)
             v_inverses.append(V_inv)
             free_steps.append(b_e)
-        diagonal_add = np.where(free_r, d_u, 1.0)
         # Fixed coordinates: zero rows/columns (Jacobian columns were zeroed) plus a unit diagonal.
-        S = st.assemble_csr(slots, diagonal_add)
-        rhs = np.where(free_r, rhs, 0.0)
+        S = st.assemble_csr(slots, d_u)
+        return S, np.where(free_r, rhs, 0.0), v_inverses, free_steps
+
+    def solve(self, damping: float, factorize, check_rank: bool = False):
+        """Solve the damped system (:meth:`reduce`); returns (dr, de, info).
+
+        ``de`` holds the step of every eliminated set (a list, in the order of
+        ``structure.eliminated_sets``), ``info`` the factor, S and the inverse V blocks (a list).
+        """
+        st = self.structure
+        S, rhs, v_inverses, free_steps = self.reduce(damping)
         factor = factorize(S, check_rank=check_rank)
         dr = factor.solve(rhs) if st.n_reduced else np.zeros(0)
+        compiled = kernels.available()
         de = [self._back_substitute(e, eliminated, dr, v_inverses[e], free_steps[e], compiled)
               for e, eliminated in enumerate(st.eliminated_sets)]
         return dr, de, {"factor": factor, "S": S, "V_inv": v_inverses}

@@ -15,6 +15,11 @@ and the block index of every observation, per-observation data and the noise mod
 row (n, m) for uncorrelated components, or a covariance block per observation (n, m, m)
 (:mod:`frame.adjustment.noise`).  Weighted observations of parameters (GNSS/IMU EO, control point
 coordinates: the chapter's P2, P3) are ordinary residual groups with identity-like Jacobians.
+
+An :class:`ObservationGroup` names a part of a residual group that the statistics report on its
+own and that variance component estimation gives its own factor (the image points of one
+camera, the GNSS positions and the IMU attitudes of one group of pose observations); a model
+declares them with the group (``ResidualGroup.observation_groups``), nothing more.
 """
 
 from __future__ import annotations
@@ -29,7 +34,7 @@ from .codegen import BatchFunction
 from .manifolds import Manifold
 from .noise import CorrelatedNoise, correlated_noise
 
-__all__ = ["ParameterSet", "ConstantSet", "ResidualKind", "ResidualGroup", "Problem"]
+__all__ = ["ParameterSet", "ConstantSet", "ResidualKind", "ResidualGroup", "ObservationGroup", "Problem"]
 
 
 @dataclass
@@ -106,6 +111,26 @@ class ConstantSet:
     @property
     def width(self) -> int:
         return self.values.shape[1]
+
+
+@dataclass
+class ObservationGroup:
+    """A part of a residual group with statistics (and a variance component) of its own.
+
+    Attributes
+    ----------
+    label : str
+        What it is, for reports (``"image points, camera dmc"``, ``"GNSS positions"``).
+    rows : ndarray of int or None
+        Its observations (rows of the residual group); None: all.
+    components : sequence of int or None
+        Its residual components; None: all.  The parts of a group with covariance blocks must
+        not be correlated with each other (their variance factors scale their blocks apart).
+    """
+
+    label: str
+    rows: np.ndarray | None = None
+    components: tuple | None = None
 
 
 _KIND_CACHE: dict = {}
@@ -234,6 +259,9 @@ class ResidualGroup:
         For each constant input of the kind, the name of the :class:`ConstantSet` it reads.
     constant_indices : list of ndarray of int, each shape (n,)
         For each constant input, the row of every observation.
+    observation_groups : list of ObservationGroup or None
+        The parts the statistics report apart (disjoint; what they leave out is one more part,
+        labelled by the group's name and "other"); None: the whole group, labelled by its name.
     """
 
     name: str
@@ -248,6 +276,7 @@ class ResidualGroup:
     covariance: np.ndarray = None
     constant_sets: list = field(default_factory=list)
     constant_indices: list = field(default_factory=list)
+    observation_groups: list = None
 
     def __post_init__(self):
         self.indices = [np.asarray(i, dtype=np.int64).ravel() for i in self.indices]
@@ -277,12 +306,53 @@ class ResidualGroup:
                 raise InputError(f"residual group {self.name!r}: give sigma or covariance, not both (the sigmas of a "
                                  "covariance are the square roots of its diagonal)")
             self.set_covariance(self.covariance)
-            return
-        if self.sigma is None:
-            raise InputError(f"residual group {self.name!r}: a noise model is needed (sigma or covariance)")
-        self.sigma = np.broadcast_to(np.asarray(self.sigma, dtype=float), (n, self.kind.n_residual)).copy()
-        if np.any(~(self.sigma > 0)):
-            raise InputError(f"residual group {self.name!r}: every sigma must be positive")
+        else:
+            if self.sigma is None:
+                raise InputError(f"residual group {self.name!r}: a noise model is needed (sigma or covariance)")
+            self.sigma = np.broadcast_to(np.asarray(self.sigma, dtype=float), (n, self.kind.n_residual)).copy()
+            if np.any(~(self.sigma > 0)):
+                raise InputError(f"residual group {self.name!r}: every sigma must be positive")
+        self.observation_groups = self._observation_groups(self.observation_groups)
+
+    def _observation_groups(self, declared) -> list:
+        """The declared parts with explicit rows and components, validated, plus the remainder."""
+        n, m = len(self), self.kind.n_residual
+        if declared is None:
+            return [ObservationGroup(self.name, np.arange(n), tuple(range(m)))]
+        covered = np.zeros((n, m), dtype=bool)
+        out = []
+        for part in declared:
+            rows = np.arange(n) if part.rows is None else np.asarray(part.rows, dtype=np.int64).ravel()
+            components = tuple(range(m)) if part.components is None else tuple(int(c) for c in part.components)
+            if len(rows) and (rows.min() < 0 or rows.max() >= n):
+                raise InputError(f"residual group {self.name!r}, observation group {part.label!r}: rows must be in "
+                                 f"0 .. {n - 1}, found {int(rows.min())} .. {int(rows.max())}")
+            if not components or min(components) < 0 or max(components) >= m:
+                raise InputError(f"residual group {self.name!r}, observation group {part.label!r}: components must "
+                                 f"be in 0 .. {m - 1}, found {list(components)}")
+            cells = covered[rows[:, None], np.array(components)[None, :]]
+            if cells.any() or len(np.unique(rows)) != len(rows):
+                raise InputError(f"residual group {self.name!r}: observation group {part.label!r} overlaps another "
+                                 "(every component of every observation belongs to one group)")
+            covered[rows[:, None], np.array(components)[None, :]] = True
+            if self.noise is not None and len(rows):
+                others = np.setdiff1d(np.arange(m), components)
+                cross = self.noise.covariance[rows][:, list(components)][:, :, others]
+                if np.any(cross != 0):
+                    raise InputError(f"residual group {self.name!r}: observation group {part.label!r} is correlated "
+                                     "with the other components of its observations; a variance factor cannot scale "
+                                     "it apart")
+            out.append(ObservationGroup(part.label, rows, components))
+        if not covered.all():
+            rows = np.flatnonzero(~covered.all(axis=1))
+            rest = ~covered[rows]
+            if rest.all() or np.all(rest == rest[0]):
+                components = tuple(int(c) for c in np.flatnonzero(rest[0]))
+                out.append(ObservationGroup(f"{self.name} (other)", rows, components))
+            else:
+                raise InputError(f"residual group {self.name!r}: its observation groups leave out different "
+                                 "components of different observations; declare the rest as a group of its own")
+        return out
 
     def __len__(self) -> int:
         return len(self.indices[0])

@@ -1,4 +1,4 @@
-"""Reliability: redundancy numbers, Baarda's w-test, data snooping.
+"""Reliability: redundancy numbers, Baarda's w-test, minimal detectable blunders, data snooping.
 
 For uncorrelated observations with weights P (here whitened, P = I) the cofactor matrix of the
 residuals is Q_vv = P^-1 - A Q_xx A^T and the redundancy number of observation i is
@@ -13,32 +13,86 @@ normally distributed under the null hypothesis; |w_i| > 3.29 (alpha0 = 0.1 %) fl
 Data snooping removes the observation with the largest |w| above the critical value, re-adjusts,
 and repeats until none is left (one observation at a time, as Baarda prescribes).
 
+Internal reliability (Baarda 1968): the smallest blunder the test finds with probability beta0,
+
+    nabla_i = delta0 sigma_i / sqrt(r_i),      delta0 = z(1 - alpha0 / 2) + z(beta0) = 4.13
+
+for alpha0 = 0.1 % and beta0 = 80 %.  External reliability: the effect of such a blunder on the
+parameters, nabla x = Q_xx A^T P e_i nabla_i.  Its largest effect on any function of the
+parameters, in units of that function's sigma, is
+
+    delta0_bar_i = delta0 sqrt((1 - r_i) / r_i),
+
+and its effect on the block the observation determines (its point) is the vector
+nabla x_p = Q_p. A_i^T P_i e_i nabla_i (metres for a point), reported by its length.
+
 Correlated components (a covariance block C = L L^T per observation, whitened by W = L^-1,
 P = W^T W): with the whitened Jacobian rows J_w = W A of an observation and their projection
 H = J_w Q_xx J_w^T (m x m), the same definitions hold in the original components,
 
     R = Q_vv P = I - A Q_xx A^T P = I - L H W,           r_i = R_ii,
     w_i = (P v)_i / (sigma0 sqrt((P Q_vv P)_ii)),        P Q_vv P = W^T (I - H) W,
+    nabla_i = delta0 / sqrt((P Q_vv P)_ii),              delta0_bar_i = nabla_i sqrt((W^T H W)_ii),
 
 which is Baarda's w-test of a blunder in component i alone (the alternative hypothesis c = e_i,
 w = c^T P v / sqrt(c^T P Q_vv P c)) and, for a diagonal C, the formulas above.  The sum of the
 r_i of all observations is still the redundancy, but with correlations a single r_i may leave
 [0, 1] (R is idempotent, not symmetric), so correlated groups are not clipped.  Uncorrelated
 groups take the diagonal path, unchanged.
+
+Robust weights p (one per observation) are part of the final weights: the projections, the
+redundancy numbers and the effects on the parameters are those of the reweighted problem; w and
+nabla use the a priori sigma (as data snooping does).
 """
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
+from scipy.stats import norm
 
 from . import kernels
 from .covariance import Cofactors
 from .normal_equations import Linearization, NormalEquationStructure
 
-__all__ = ["redundancy_numbers", "w_statistics", "observation_tests"]
+__all__ = ["ObservationTests", "redundancy_numbers", "w_statistics", "observation_tests", "noncentrality",
+           "ALPHA0", "BETA0", "DELTA0"]
 
 #: Redundancy below which an observation is not controlled and its w-test is not defined (nan).
 MIN_REDUNDANCY = 1e-6
+#: Significance level of the w-test of one observation, and the power it must have (Baarda 1968).
+ALPHA0, BETA0 = 0.001, 0.80
+
+
+def noncentrality(alpha0: float = ALPHA0, beta0: float = BETA0) -> float:
+    """delta0 = z(1 - alpha0 / 2) + z(beta0): the shift of w that the two-sided test of level alpha0 finds with power beta0."""
+    return float(norm.ppf(1.0 - alpha0 / 2.0) + norm.ppf(beta0))
+
+
+#: 4.13 for alpha0 = 0.1 % and beta0 = 80 %.
+DELTA0 = noncentrality()
+
+#: Observations per chunk of the effects on the points (bounds the gathered cofactor blocks).
+EFFECT_CHUNK = 200_000
+
+
+class ObservationTests(NamedTuple):
+    """Per residual component of one group, each (n, m); inactive components 0 (r) or nan.
+
+    redundancy : r_i
+    w : Baarda's w
+    mdb : nabla_i, the minimal detectable blunder (units of the observation)
+    external : delta0_bar_i, the largest effect of nabla_i on a function of the parameters (its sigmas)
+    point_effect : |nabla x_p|, the shift of the observation's eliminated block (its point) by
+        nabla_i (units of the block, m for points); None for a group that touches no eliminated set
+    """
+
+    redundancy: np.ndarray
+    w: np.ndarray
+    mdb: np.ndarray
+    external: np.ndarray
+    point_effect: np.ndarray | None
 
 
 def redundancy_numbers(structure: NormalEquationStructure, lin: Linearization, q: Cofactors, group_index: int):
@@ -49,16 +103,26 @@ def redundancy_numbers(structure: NormalEquationStructure, lin: Linearization, q
     reduced-point from Q_re, point-point from Q_pp).  Correlated ones: diag(I - L H W) (module
     docstring).
     """
-    return observation_tests(structure, lin, q, group_index)[0]
+    return observation_tests(structure, lin, q, group_index, effects=False).redundancy
 
 
 def observation_tests(structure: NormalEquationStructure, lin: Linearization, q: Cofactors, group_index: int,
-                      sigma0_apriori: float = 1.0):
-    """Redundancy numbers and Baarda's w of every residual component of one group, each (n, m).
+                      sigma0_apriori: float = 1.0, weights=None, delta0: float = DELTA0,
+                      effects: bool = True) -> ObservationTests:
+    """Redundancy numbers, Baarda's w, minimal detectable blunders and their effects for one group.
 
-    For uncorrelated groups exactly :func:`redundancy_numbers` and :func:`w_statistics`; for
-    groups with covariance blocks the generalisation of the module docstring.  Inactive
-    observations and components without an observation get r = 0 and w = nan.
+    For uncorrelated groups r and w are exactly :func:`redundancy_numbers` and
+    :func:`w_statistics`; for groups with covariance blocks the generalisation of the module
+    docstring.  Inactive observations and components without an observation get r = 0 and nan
+    elsewhere.
+
+    Parameters
+    ----------
+    weights : ndarray (n,) or None
+        The group's robust weights in ``lin`` (None: unit), for the effects on the points.
+    effects : bool
+        Compute mdb, external reliability and the effects on the points (False: r and w only,
+        the others nan, as data snooping needs).
     """
     st = structure
     group = st.problem.residual_groups[group_index]
@@ -66,6 +130,7 @@ def observation_tests(structure: NormalEquationStructure, lin: Linearization, q:
     weight_rows = np.isfinite(group.sigma) & group.active[:, None]
     raw = lin.raw_residuals[group_index]
     jac = lin.jacobians[group_index]
+    nan = np.full((n, m), np.nan)
     if group.noise is None:
         if kernels.available():
             projected = _projected_compiled(st, q, group_index, jac, (n, m))
@@ -74,37 +139,91 @@ def observation_tests(structure: NormalEquationStructure, lin: Linearization, q:
         # Whitened rows of inactive (or zero-weight) observations have zero Jacobians: r = 1 there by
         # this formula, but they take no part, so report 0.
         r = np.clip(np.where(weight_rows, 1.0 - projected, 0.0), 0.0, 1.0)
-        return r, w_statistics(raw, group.sigma, r, sigma0_apriori)
-    h = _projected_numpy(st, q, group_index, jac, (n, m), blocks=True)
-    noise = group.noise
-    # R = I - L H W; the whitened rows of inactive observations are zero, so H is too.
-    r = 1.0 - np.einsum("nij,njk,nki->ni", noise.cholesky, h, noise.whitening)
-    r = np.where(weight_rows, r, 0.0)
-    whitened = np.einsum("nij,nj->ni", noise.whitening, raw)
-    pv = np.einsum("nji,nj->ni", noise.whitening, whitened)  # P v = W^T W v
-    residual_weight = np.eye(m)[None] - h
-    pqp = np.einsum("nki,nkl,nli->ni", noise.whitening, residual_weight, noise.whitening)  # diag(W^T (I - H) W)
-    p_diag = np.einsum("nki,nki->ni", noise.whitening, noise.whitening)  # diag(P)
-    controlled = weight_rows & (pqp > MIN_REDUNDANCY * p_diag)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        w = pv / (sigma0_apriori * np.sqrt(pqp))
-    return r, np.where(controlled, w, np.nan)
+        w = w_statistics(raw, group.sigma, r, sigma0_apriori)
+        if not effects:
+            return ObservationTests(r, w, nan, nan, None)
+        controlled = np.isfinite(w)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            mdb = np.where(controlled, delta0 * sigma0_apriori * group.sigma / np.sqrt(r), np.nan)
+            external = np.where(controlled, delta0 * np.sqrt(np.clip(projected, 0.0, None) / r), np.nan)
+            # nabla x = Q J_w^T (W e_i) nabla_i, W e_i = sqrt(p) e_i / sigma_i: G e_i sqrt(p) delta0 / sqrt(r_i).
+            along = np.where(controlled, delta0 * sigma0_apriori / np.sqrt(r), np.nan)
+        whitening = None
+    else:
+        h = _projected_numpy(st, q, group_index, jac, (n, m), blocks=True)
+        noise = group.noise
+        # R = I - L H W; the whitened rows of inactive observations are zero, so H is too.
+        r = 1.0 - np.einsum("nij,njk,nki->ni", noise.cholesky, h, noise.whitening)
+        r = np.where(weight_rows, r, 0.0)
+        whitened = np.einsum("nij,nj->ni", noise.whitening, raw)
+        pv = np.einsum("nji,nj->ni", noise.whitening, whitened)  # P v = W^T W v
+        residual_weight = np.eye(m)[None] - h
+        pqp = np.einsum("nki,nkl,nli->ni", noise.whitening, residual_weight, noise.whitening)  # diag(W^T (I - H) W)
+        p_diag = np.einsum("nki,nki->ni", noise.whitening, noise.whitening)  # diag(P)
+        controlled = weight_rows & (pqp > MIN_REDUNDANCY * p_diag)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            w = np.where(controlled, pv / (sigma0_apriori * np.sqrt(pqp)), np.nan)
+            if not effects:
+                return ObservationTests(r, w, nan, nan, None)
+            mdb = np.where(controlled, delta0 * sigma0_apriori / np.sqrt(pqp), np.nan)
+            whw = np.einsum("nki,nkl,nli->ni", noise.whitening, h, noise.whitening)  # diag(W^T H W)
+            external = np.where(controlled, mdb / sigma0_apriori * np.sqrt(np.clip(whw, 0.0, None)), np.nan)
+        along = mdb
+        whitening = noise.whitening
+    point_effect = _point_effects(st, q, group_index, jac, along, whitening, weights)
+    return ObservationTests(r, w, mdb, external, point_effect)
+
+
+def _point_effects(st, q, group_index, jac, along, whitening, weights):
+    """|nabla x_p| (n, m): the shift of each observation's eliminated block by the blunder ``along`` of one component.
+
+    G = Q_p. J_w^T (d, m) per observation from the cofactors of its block with the reduced nodes
+    it touches (Q_re of its incidences) and with itself (Q_pp); then nabla x_p = G (W e_i) nabla_i
+    with the whitening of the weights the solution used (sqrt(p) / sigma_i, or sqrt(p) W).
+    """
+    group = st.problem.residual_groups[group_index]
+    reduced, pe, e = st.group_layout[group_index]
+    if pe is None:
+        return None
+    n, m = along.shape
+    out = np.full((n, m), np.nan)
+    blocks = group.indices[pe]
+    for a in range(0, n, EFFECT_CHUNK):
+        sl = slice(a, min(a + EFFECT_CHUNK, n))
+        g = np.einsum("nij,nmj->nim", q.eliminated_blocks[e][blocks[sl]], jac[pe][sl])  # Q_pp J_e^T
+        for pa, sa in reduced:
+            cross = q.cross_incidence[e][sa][st.incidence_of[(group_index, pa)][sl]]  # Q_re (n, k, d)
+            g += np.einsum("nki,nmk->nim", cross, jac[pa][sl])
+        if whitening is None:
+            # J_w already carries sqrt(p) / sigma; W e_i nabla_i = sqrt(p) e_i delta0 / sqrt(r) (along).
+            scale = along[sl] if weights is None else along[sl] * np.sqrt(weights[sl])[:, None]
+            out[sl] = np.linalg.norm(g, axis=1) * scale
+        else:
+            wc = whitening[sl] if weights is None else whitening[sl] * np.sqrt(weights[sl])[:, None, None]
+            effect = np.einsum("nim,nmc->nic", g, wc) * along[sl][:, None, :]
+            out[sl] = np.linalg.norm(effect, axis=1)
+    return np.where(np.isfinite(along), out, np.nan)
 
 
 def _projected_compiled(st, q, group_index, jac, shape):
     """diag(J_o Q J_o^T) per observation row with the compiled quadratic-form kernel.
 
-    The cofactor blocks are read in place (dense Q_rr, stacked Q_pp and Q_re); the two cross
+    The cofactor blocks are read in place (the slots of Q_rr, stacked Q_pp and Q_re); the two cross
     orderings of a pair of blocks are equal (Q symmetric), so each pair is taken once, doubled.
     """
     group = st.problem.residual_groups[group_index]
     reduced, pe, e = st.group_layout[group_index]
     projected = np.zeros(shape)
-    n_r = st.n_reduced
     for ia, (pa, sa) in enumerate(reduced):
         for pb, sb in reduced[ia:]:
-            base = st.node_offsets(sa, group.indices[pa]) * n_r + st.node_offsets(sb, group.indices[pb])
-            kernels.quadratic_rows(jac[pa], jac[pb], q.reduced, base, n_r, projected, 1.0 if pa == pb else 2.0)
+            factor = 1.0 if pa == pb else 2.0
+            for selection, array, base, ld in q.block_parts(sa, group.indices[pa], sb, group.indices[pb]):
+                if selection is None:
+                    kernels.quadratic_rows(jac[pa], jac[pb], array, base, ld, projected, factor)
+                    continue
+                part = np.zeros((len(selection), shape[1]))
+                kernels.quadratic_rows(jac[pa][selection], jac[pb][selection], array, base, ld, part, factor)
+                projected[selection] += part
     if pe is not None:
         je = jac[pe]
         d = je.shape[2]

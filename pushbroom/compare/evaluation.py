@@ -2,7 +2,7 @@
 
 The evaluators (the image-scope models and the frame rigorous model in :mod:`.frame_engine`,
 the line-scanner rigorous model in :mod:`.linescan_engine`, the RPC model in :mod:`.rpc_engine`)
-all return error tables of :func:`frame.adjustment.statistics.difference_table`: per axis the
+all return error tables of :func:`frame.adjustment.accuracy.difference_table`: per axis the
 RMSE = sqrt(mean e^2) and the AVMR = max |e| (ISPRS 1980 paper) of e = estimated - given, in
 metres on the ground axes (x, y, z) and in pixels on the image axes (col, row).
 """
@@ -13,7 +13,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from frame.adjustment.statistics import difference_table
+from frame.adjustment.accuracy import difference_table
 
 __all__ = ["GROUND_AXES", "PIXEL_AXES", "ObservationArrays", "pixel_error_table", "ground_error_table",
            "rigorous_ground_tables", "block_with_points"]

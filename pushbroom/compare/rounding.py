@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from frame.adjustment.statistics import difference_table
+from frame.adjustment.accuracy import difference_table
 from frame.errors import InputError
 
 __all__ = ["round_to", "rounding_table", "expected_rounding"]

@@ -35,13 +35,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from frame.adjustment.covariance import MAX_DENSE_REDUCED, cofactors
+from frame.adjustment.accuracy import difference_table
 from frame.adjustment.manifolds import Euclidean, PositionRotation
 from frame.adjustment.priors import euclidean_prior_kind
-from frame.adjustment.problem import ParameterSet, Problem, ResidualGroup
-from frame.adjustment.reliability import redundancy_numbers, w_statistics
-from frame.adjustment.statistics import difference_table
-from frame.bundle import BundleOptions, FrameImages, opk_covariance, solve_components
+from frame.adjustment.problem import ObservationGroup, ParameterSet, Problem, ResidualGroup
+from frame.adjustment.statistics import AdjustmentStatistics
+from frame.bundle import BundleOptions, FrameImages, opk_covariance, solve_block
 from frame.components import (DatumAnchors, ImageComponent, IntersectionRays, assemble, check_block_datum,
                               positions_of, sigma_parts)
 from frame.errors import InputError, NotSolvableError
@@ -232,27 +231,32 @@ class LineImages(ImageComponent):
         problem.add_residual_group(ResidualGroup(
             LINE_GROUP, kind, sets, indices, data, np.stack([sigma_x, self.sigma_y], axis=1),
             labels={"point": points.ids[point_index], "image": np.asarray(block.images.ids, dtype=str)[obs_image]},
-            robust=True))
+            robust=True, observation_groups=[
+                ObservationGroup(f"line image points, sensor {sid}", np.flatnonzero(sensor_k == k))
+                for k, sid in enumerate(self.sensor_ids) if np.any(sensor_k == k)]))
         self.line_obs = {"image": obs_image, "strip": self.strip_k, "point": point_index, "time": self.t_k,
                          "rate_mm_per_row": rate, "pixel": self.pixel_all[kept], "kept": kept, "sigma_px": sigma_px,
-                         "half_period": half_period, "focal": self.focal}
+                         "half_period": half_period, "focal": self.focal, "sigma_x": sigma_x}
 
 
     def refresh(self, problem):
         """The along-track sigmas again, with the image motion at the adjusted points (module docstring).
 
         They were converted to mm with the motion at the approximate points; where that changes
-        a sigma by more than :data:`WEIGHT_UPDATE_TOLERANCE` (relative) the new ones are set and
-        True returned, so the block is solved again.
+        a sigma by more than :data:`WEIGHT_UPDATE_TOLERANCE` (relative) the sigmas are rescaled by
+        the change and True returned, so the block is solved again.  Rescaled, not replaced: a
+        variance factor that variance component estimation applied stays.
         """
         obs = self.line_obs
         group = problem.group(LINE_GROUP)
         rate = image_motion_rate(self.model, obs["strip"], obs["time"], obs["half_period"], obs["focal"],
                                  problem.parameter_sets["points"].values[obs["point"]])
         sigma_x = obs["sigma_px"] * np.abs(rate)
-        if np.max(np.abs(sigma_x / group.sigma[:, 0] - 1.0), initial=0.0) <= WEIGHT_UPDATE_TOLERANCE:
+        change = sigma_x / obs["sigma_x"]
+        if np.max(np.abs(change - 1.0), initial=0.0) <= WEIGHT_UPDATE_TOLERANCE:
             return False
-        group.sigma[:, 0] = sigma_x
+        group.sigma[:, 0] *= change
+        obs["sigma_x"] = sigma_x
         obs["rate_mm_per_row"] = rate
         return True
 
@@ -414,6 +418,8 @@ class LinescanResult:
     #: Results of the block's other image components by name (``"satellite"``:
     #: :class:`pushbroom.satellite.adjustment.SatelliteResult`).
     components: dict = field(default_factory=dict)
+    #: The core's statistics (:class:`frame.adjustment.statistics.AdjustmentStatistics`).
+    statistics: AdjustmentStatistics = None
 
     def calibrated_sensors(self) -> dict:
         """{sensor id: LineSensor} with the adjusted focal length and line calibrations (for project/localize)."""
@@ -432,11 +438,13 @@ def _pose_elements(model, s, t, base=None):
     return np.hstack([position, np.stack(opk_from_rotation(rotation), axis=1)])
 
 
-def _trajectory_sigma(model, structure, q_reduced, s, t, s0):
+def _trajectory_sigma(model, structure, q, s, t, s0):
     """Posterior sigmas (n, 6) of X_c, omega, phi, kappa at times t of strip s.
 
-    J(t) by forward differences (step 1e-7 in m or rad; the pose is smooth in its parameters, so
-    the relative error of J is about 1e-7), with the interpolated samples computed once.
+    Sigma(t) = s0^2 J(t) Q J(t)^T with Q the cofactors of the strip's parameters (selected
+    inversion: the coefficients one observation connects are on the factor's pattern) and J(t)
+    by forward differences (step 1e-7 in m or rad; the pose is smooth in its parameters, so the
+    relative error of J is about 1e-7), with the interpolated samples computed once.
     """
     problem = structure.problem
     columns, derivatives = [], []
@@ -460,8 +468,8 @@ def _trajectory_sigma(model, structure, q_reduced, s, t, s0):
     if not columns:
         return np.zeros((len(t), 6))
     jac = np.stack(derivatives, axis=2)  # (n, 6, k)
-    q = q_reduced[np.ix_(columns, columns)]
-    variance = np.sum((jac @ q) * jac, axis=2)  # diag(J Q J^T) per time
+    cofactor = q.reduced_submatrix(columns)
+    variance = np.sum((jac @ cofactor) * jac, axis=2)  # diag(J Q J^T) per time
     return s0 * np.sqrt(np.maximum(variance, 0.0))
 
 
@@ -488,21 +496,19 @@ def adjust_linescan_block(block, options: BundleOptions | None = None, bundle: L
     line_index = names.index(LINE_GROUP)
     frame_index = names.index(FRAME_GROUP) if FRAME_GROUP in names else None
     image_groups = bundle.assembly.image_group_indices()
-    structure, summary, blunders, redundancy, lin, sigma0, dropped = solve_components(
-        problem, options, image_groups, bundle.assembly.components)
+    want = covariance if covariance is not None else options.covariance
+    solution = solve_block(problem, options, image_groups, bundle.assembly.components, covariance=want)
+    structure, summary, blunders, lin, q, stats = (solution.structure, solution.summary, solution.blunders,
+                                                   solution.lin, solution.q, solution.statistics)
+    sigma0, redundancy, dropped, s0 = solution.sigma0, solution.redundancy, solution.dropped, solution.covariance_sigma0
     line_group = problem.residual_groups[line_index]
-    s0 = sigma0 if np.isfinite(sigma0) else 1.0
-    want = covariance if covariance is not None else (
-        options.covariance if options.covariance is not None else structure.n_reduced <= MAX_DENSE_REDUCED)
     pts = problem.parameter_sets["points"]
     points_sigma = np.full((len(pts), 3), np.nan)
-    q = None
     w = r = None
-    if want:
-        q = cofactors(structure, lin, options.solver.linear_solver)
-        points_sigma = s0 * np.sqrt(np.maximum(np.einsum("nii->ni", q.points), 0.0))
-        r = redundancy_numbers(structure, lin, q, line_index)
-        w = w_statistics(lin.raw_residuals[line_index], line_group.sigma, r)
+    if q is not None:
+        points_sigma = stats.sigmas("points")
+        tests = stats.tests[LINE_GROUP]
+        r, w = tests.redundancy, tests.w
     points_sigma = np.where(pts.free, points_sigma, 0.0)
     points_xyz = pts.values.copy()
     lost = np.array([d["index"] for d in dropped], dtype=np.int64)
@@ -520,7 +526,7 @@ def adjust_linescan_block(block, options: BundleOptions | None = None, bundle: L
         fr = lin.raw_residuals[frame_index]
         frame_px = np.stack([fr[:, 0] / bundle.frame_obs["pixel"], -fr[:, 1] / bundle.frame_obs["pixel"]], axis=1)
         all_v.append(frame_px[problem.residual_groups[frame_index].active])
-    extra = {c.name: c.results(problem, structure, q, sigma0, lin) for c in bundle.assembly.components}
+    extra = {c.name: c.results(problem, structure, q, sigma0, lin, stats) for c in bundle.assembly.components}
     extra = {name: value for name, value in extra.items() if value is not None}
     all_v += [r.residuals_px[r.active] for r in extra.values() if hasattr(r, "residuals_px")]
     v = np.vstack(all_v)
@@ -531,7 +537,7 @@ def adjust_linescan_block(block, options: BundleOptions | None = None, bundle: L
     trajectories = []
     for s, strip in enumerate(block.strips):
         elements = _pose_elements(model, s, strip.times_s)
-        sigma = (_trajectory_sigma(model, structure, q.reduced, s, strip.times_s, s0) if q is not None
+        sigma = (_trajectory_sigma(model, structure, q, s, strip.times_s, s0) if q is not None
                  else np.full((len(strip.times_s), 6), np.nan))
         trajectories.append({"strip": strip.id, "times": strip.times_s, "position": elements[:, 0:3],
                              "opk_rad": elements[:, 3:6], "sigma": sigma})
@@ -541,8 +547,7 @@ def adjust_linescan_block(block, options: BundleOptions | None = None, bundle: L
         boresight = bs.values.copy()
         boresight_sigma = np.zeros_like(boresight)
         if q is not None:
-            index = structure.set_index["boresight"]
-            boresight_sigma = s0 * np.sqrt(np.maximum(np.einsum("nii->ni", q.reduced_block(index, np.arange(len(bs)))), 0))
+            boresight_sigma = stats.sigmas("boresight")
         boresight_sigma = np.where(bs.free, boresight_sigma, 0.0)
 
     line_calibration, focal_length, analysis = _calibration_results(bundle, structure, q, s0, int(redundancy))
@@ -567,7 +572,8 @@ def adjust_linescan_block(block, options: BundleOptions | None = None, bundle: L
         snooping=options.snooping,
         robust_weights=summary.weights[line_index] if summary.weights is not None else None,
         line_calibration=line_calibration, focal_length=focal_length, self_calibration=analysis,
-        dropped_points=[{"point": d["point"], "reason": d["reason"]} for d in dropped], components=extra)
+        dropped_points=[{"point": d["point"], "reason": d["reason"]} for d in dropped], components=extra,
+        statistics=stats)
     if frame_index is not None:
         eo = problem.parameter_sets["eo"]
         result.eo_position, result.eo_opk_rad = PositionRotation.to_opk(eo.values)
@@ -576,13 +582,11 @@ def adjust_linescan_block(block, options: BundleOptions | None = None, bundle: L
         result.interior = interior.values.copy()
         result.interior_sigma = np.full((len(interior), 3), np.nan)
         if q is not None:
-            index = structure.set_index["eo"]
-            tangent = q.reduced_block(index, np.arange(len(eo)))
-            result.eo_sigma[:, 0:3] = s0 * np.sqrt(np.einsum("nii->ni", tangent[:, 0:3, 0:3]))
+            tangent = stats.covariance("eo")
+            result.eo_sigma[:, 0:3] = np.sqrt(np.maximum(np.einsum("nii->ni", tangent[:, 0:3, 0:3]), 0.0))
             cov = opk_covariance(eo.values[:, 3:12].reshape(-1, 3, 3), tangent[:, 3:6, 3:6])
-            result.eo_sigma[:, 3:6] = s0 * np.sqrt(np.maximum(np.einsum("nii->ni", cov), 0.0))
-            index = structure.set_index["interior"]
-            result.interior_sigma = s0 * np.sqrt(np.einsum("nii->ni", q.reduced_block(index, np.arange(len(interior)))))
+            result.eo_sigma[:, 3:6] = np.sqrt(np.maximum(np.einsum("nii->ni", cov), 0.0))
+            result.interior_sigma = stats.sigmas("interior")
         result.eo_sigma = np.where(eo.free, result.eo_sigma, 0.0)
         result.interior_sigma = np.where(interior.free, result.interior_sigma, 0.0)
     return result
@@ -601,14 +605,13 @@ def _calibration_results(bundle: LinescanBundle, structure, q, s0: float, redund
     block = bundle.block
     lines = problem.parameter_sets[LINE_SET]
     focal = problem.parameter_sets[SENSOR_SET]
-    reduced = q.reduced if q is not None else None
 
     def rows_of(name, nodes, dim):
         if name not in structure.set_index:
             return None
         return (structure.node_offsets(structure.set_index[name], np.asarray(nodes))[:, None] + np.arange(dim)).ravel()
 
-    variance = None if reduced is None else s0**2 * np.diag(reduced)
+    variance = None if q is None else s0**2 * q.reduced_diagonal()
     line_calibration, focal_length, analysis = {}, {}, []
     weighted_lines = np.zeros(lines.values.shape, bool)
     weighted_focal = np.zeros(focal.values.shape, bool)
@@ -652,12 +655,12 @@ def _calibration_results(bundle: LinescanBundle, structure, q, s0: float, redund
         to_file = np.concatenate([np.tile(file_factor(sensor.half_length_mm), len(nodes)), [1.0]])
         cov = None
         others = []
-        if reduced is not None:
+        if q is not None:
             own = np.concatenate([line_rows if line_rows is not None else np.full(len(nodes) * N_LINE, -1),
                                   focal_rows if focal_rows is not None else [-1]])
             valid = own >= 0
             cov = np.zeros((len(own), len(own)))
-            cov[np.ix_(valid, valid)] = s0**2 * reduced[np.ix_(own[valid], own[valid])]
+            cov[np.ix_(valid, valid)] = s0**2 * q.reduced_submatrix(own[valid])
             other_labels, other_rows = [], []
             bore = rows_of("boresight", [si], 3)
             if bore is not None:
@@ -678,7 +681,7 @@ def _calibration_results(bundle: LinescanBundle, structure, q, s0: float, redund
             if other_rows:
                 rows = np.concatenate(other_rows)
                 cross = np.zeros((len(own), len(rows)))
-                cross[valid] = s0**2 * reduced[np.ix_(own[valid], rows)]
+                cross[valid] = s0**2 * q.reduced_submatrix(own[valid], rows)
                 others.append((other_labels, cross, variance[rows]))
         entry = self_calibration_analysis(sid, set_model, to_file, values, status, cov, others, redundancy)
         analysis.append({"sensor": sid, **entry})

@@ -29,7 +29,7 @@ import numpy as np
 from frame.adjustment.data_layout import DataLayout
 from frame.adjustment.manifolds import Euclidean
 from frame.adjustment.priors import euclidean_prior_kind
-from frame.adjustment.problem import ParameterSet, ResidualGroup, ResidualKind, residual_kind
+from frame.adjustment.problem import ObservationGroup, ParameterSet, ResidualGroup, ResidualKind, residual_kind
 from frame.errors import InputError
 
 from .corrected import BASE_POSE, BORESIGHT_SET, add_boresight_set, base_pose_data, compose_sx
@@ -95,11 +95,15 @@ class OrientationFixesTrajectory(TrajectoryModel):
         problem.add_parameter_set(ParameterSet(SET, Euclidean(6), np.zeros((n, 6)), ids=ids))
         add_boresight_set(problem, self.sensor_ids, self.estimate_boresight)
         problem.add_residual_group(ResidualGroup("fix_observations", euclidean_prior_kind(6), [SET], [np.arange(n)],
-                                                 np.zeros((n, 6)), np.broadcast_to(self.prior_sigma, (n, 6))))
+                                                 np.zeros((n, 6)), np.broadcast_to(self.prior_sigma, (n, 6)),
+                                                 observation_groups=[
+                                                     ObservationGroup("orientation fixes, positions", components=(0, 1, 2)),
+                                                     ObservationGroup("orientation fixes, attitudes", components=(3, 4, 5))]))
         first = np.concatenate([self.fix_offset[s] + np.arange(self.fix_count[s] - 1) for s in range(len(self.strips))])
         problem.add_residual_group(ResidualGroup("fix_smoothness", fix_difference_kind(), [SET, SET],
                                                  [first, first + 1], np.zeros((len(first), 0)),
-                                                 np.broadcast_to(self.smoothness_sigma, (len(first), 6))))
+                                                 np.broadcast_to(self.smoothness_sigma, (len(first), 6)),
+                                                 observation_groups=[ObservationGroup("smoothness of the fixes")]))
 
     def _window(self, strip_index, t):
         """First fix (global index) and Lagrange weights (n, degree + 1) for times t of one strip each."""

@@ -20,7 +20,7 @@ import numpy as np
 
 from frame.adjustment.data_layout import DataLayout
 from frame.adjustment.manifolds import Euclidean
-from frame.adjustment.problem import ParameterSet, ResidualGroup, ResidualKind, residual_kind
+from frame.adjustment.problem import ObservationGroup, ParameterSet, ResidualGroup, ResidualKind, residual_kind
 from frame.errors import InputError
 
 from .symbolic import opk_rotation_sx, polynomial_sx
@@ -80,7 +80,9 @@ class PolynomialTrajectory(TrajectoryModel):
         if strip_index:
             problem.add_residual_group(ResidualGroup(
                 "trajectory_samples", self.sample_kind(), [SET], [np.concatenate(strip_index)],
-                np.vstack(data), np.vstack(sigma)))
+                np.vstack(data), np.vstack(sigma), observation_groups=[
+                    ObservationGroup("trajectory samples, positions", components=(0, 1, 2)),
+                    ObservationGroup("trajectory samples, attitudes", components=(3, 4, 5))]))
 
     def sample_kind(self) -> ResidualKind:
         d = self.degree

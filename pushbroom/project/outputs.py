@@ -36,7 +36,7 @@ def json_number(value, digits: int = 6):
 
 
 def difference_table_json(table) -> dict | None:
-    """A table of :func:`frame.adjustment.statistics.difference_table` as report.json writes it
+    """A table of :func:`frame.adjustment.accuracy.difference_table` as report.json writes it
     (``rmse`` and ``max_abs`` per axis, 6 decimals), None for no table."""
     if table is None:
         return None

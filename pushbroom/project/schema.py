@@ -166,6 +166,7 @@ ADJUSTMENT = Table((
     Key("snooping_critical", Number(FACTOR)),
     Key("snooping_max_removed", Integer(0, 10 ** 9)),
     Key("tolerance", Number(TOLERANCE)),
+    Key("variance_components", Boolean()),
     Key("object_space", Choice(OBJECT_SPACES), "cartesian"),
 ))
 

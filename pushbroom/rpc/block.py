@@ -22,10 +22,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from frame.adjustment.covariance import cofactors
+from frame.adjustment.statistics import AdjustmentStatistics
 from frame.adjustment.solver import SolverOptions
 from frame.block import GroundPointTable, ImageObservationTable
-from frame.bundle import BundleOptions, solve_components
+from frame.bundle import BundleOptions, solve_block
 from frame.components import assemble
 from frame.errors import InputError, NotSolvableError
 
@@ -127,6 +127,8 @@ class RPCBlockResult:
     redundancy : int
     converged : bool
     summary : SolverSummary
+    statistics : AdjustmentStatistics
+        The core's statistics of the adjustment (groups, tests, cofactors of every set).
     """
 
     rpcs: list
@@ -140,6 +142,7 @@ class RPCBlockResult:
     redundancy: int
     converged: bool
     summary: object
+    statistics: AdjustmentStatistics = None
 
     @property
     def rmse_px(self) -> float:
@@ -264,10 +267,10 @@ def adjust_rpc_block(
     problem = assembly.problem
     problem.parameter_sets["points"].eliminate = eliminate_points
     bundle_options = BundleOptions(solver=options or SolverOptions())
-    structure, summary, _, redundancy, lin, sigma0, _ = solve_components(
-        problem, bundle_options, assembly.image_group_indices(), [component])
-    q = cofactors(structure, lin, bundle_options.solver.linear_solver)
-    part = component.results(problem, structure, q, sigma0, lin)
+    solution = solve_block(problem, bundle_options, assembly.image_group_indices(), [component])
+    part = component.results(problem, solution.structure, solution.q, solution.sigma0, solution.lin,
+                             solution.statistics)
+    summary = solution.summary
     points = frame.from_frame(problem.parameter_sets["points"].values)
     return RPCBlockResult(
         rpcs=[image.rpc for image in part.images],
@@ -277,8 +280,9 @@ def adjust_rpc_block(
         point_ids=np.asarray(assembly.points.ids, dtype=str),
         points=points,
         residuals_px=part.residuals_px,
-        sigma0=sigma0,
-        redundancy=int(redundancy),
+        sigma0=solution.sigma0,
+        redundancy=int(solution.redundancy),
         converged=summary.converged,
         summary=summary,
+        statistics=solution.statistics,
     )

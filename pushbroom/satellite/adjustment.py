@@ -36,8 +36,7 @@ import numpy as np
 
 from frame.adjustment.codegen import BatchFunction
 from frame.adjustment.manifolds import Euclidean
-from frame.adjustment.problem import ConstantSet, ParameterSet, ResidualGroup
-from frame.adjustment.reliability import redundancy_numbers, w_statistics
+from frame.adjustment.problem import ConstantSet, ObservationGroup, ParameterSet, ResidualGroup
 from frame.components import ImageComponent, positions_of, rays_as_focal_planes
 from frame.errors import InputError, NotSolvableError
 
@@ -271,9 +270,13 @@ class SatelliteImagesComponent(ImageComponent):
                 kind, set_name = satellite_image_point_kind(), SATELLITE_SET
                 data = self._satellite_data(rows, xyz[rows], np.zeros((len(rows), N_ORBIT_CORRECTIONS)))
             sigma = np.repeat(self.sigma_px_all[kept[rows]][:, None], 2, axis=1)
+            sensors = np.array([im.sensor_id for im in self.images], dtype=str)[image_k[rows]]
+            what = "RPC image points" if name == RPC_GROUP else "satellite image points"
             problem.add_residual_group(ResidualGroup(
                 name, kind, [set_name, "points"], [nodes, self.point_index[rows]], data, sigma,
-                labels={k: v[rows] for k, v in labels.items()}, robust=True, **constants))
+                labels={k: v[rows] for k, v in labels.items()}, robust=True, **constants,
+                observation_groups=[ObservationGroup(f"{what}, sensor {sensor}", np.flatnonzero(sensors == sensor))
+                                    for sensor in np.unique(sensors)]))
 
     def check_datum(self, problem, control, own, others):
         """Satellite images need control points when nothing else places the block.
@@ -404,17 +407,19 @@ class SatelliteImagesComponent(ImageComponent):
         return bool(changed)
 
     # -- results ----------------------------------------------------------------------------------
-    def results(self, problem, structure, q, sigma0: float, linearization) -> "SatelliteResult":
+    def results(self, problem, structure, q, sigma0: float, linearization, statistics=None) -> "SatelliteResult":
         """Corrections with posterior sigmas, residuals, w-tests, refined models and their RPC00B.
 
-        ``q``: the cofactors (None without covariances: sigmas and w-tests are then nan/None).
-        RPCs fitted to refined rigorous models cover the ellipsoidal heights of the block's
-        adjusted points, widened by 10 % of their range and at least 100 m each side
-        (:func:`pushbroom.compare.apriori.height_range`).
+        ``q``: the cofactors (None without covariances: sigmas and w-tests are then nan/None);
+        ``statistics``: the block's (:class:`frame.adjustment.statistics.AdjustmentStatistics`),
+        whose tests and cofactor blocks these are.  RPCs fitted to refined rigorous models cover
+        the ellipsoidal heights of the block's adjusted points, widened by 10 % of their range
+        and at least 100 m each side (:func:`pushbroom.compare.apriori.height_range`).
         """
         from ..compare.apriori import height_range
 
-        s0 = sigma0 if np.isfinite(sigma0) else 1.0
+        if q is not None and statistics is None:
+            raise InputError("satellite results: the cofactors come with the block's statistics (statistics=)")
         heights_m = height_range(self.geodetic_heights(problem.parameter_sets["points"].values),
                                  minimum_margin_m=RPC_HEIGHT_MARGIN_M)
         names = [g.name for g in problem.residual_groups]
@@ -429,22 +434,22 @@ class SatelliteImagesComponent(ImageComponent):
             residuals[rows] = linearization.raw_residuals[index]
             active[rows] = group.active
             if q is not None:
-                r = redundancy_numbers(structure, linearization, q, index)
-                redundancy[rows] = r
-                w[rows] = w_statistics(linearization.raw_residuals[index], group.sigma, r)
-        images = [self._image_result(im, problem, structure, q, s0, heights_m) for im in self.images]
+                tests = statistics.tests[name]
+                redundancy[rows] = tests.redundancy
+                w[rows] = tests.w
+        images = [self._image_result(im, problem, statistics if q is not None else None, heights_m)
+                  for im in self.images]
         image_ids = np.array([im.id for im in self.images], dtype=str)[self.obs_image_all[self.kept]]
         return SatelliteResult(images, residuals, active, w, redundancy,
                                np.asarray(self.observations.point_ids, dtype=str)[self.kept], image_ids, self.kept)
 
-    def _image_result(self, image, problem, structure, q, s0, heights_m):
+    def _image_result(self, image, problem, statistics, heights_m):
         set_name = RPC_SET if image.kind == "rpc" else SATELLITE_SET
         pset = problem.parameter_sets[set_name]
         values = pset.values[image.node].copy()
         sigma = np.full(values.shape, np.nan)
-        if q is not None:
-            block = q.reduced_block(structure.set_index[set_name], np.array([image.node]))[0]
-            sigma = s0 * np.sqrt(np.maximum(np.diag(block), 0.0))
+        if statistics is not None:
+            sigma = statistics.sigmas(set_name)[image.node]
         sigma = np.where(pset.free[image.node], sigma, 0.0)
         if image.kind == "rpc":
             refined, fit_error = corrected_rpc(image.model, values, **self.rpc_export_options)

@@ -226,7 +226,7 @@ def test_core_equals_a_dense_gauss_newton_with_the_full_weight_matrix(block, pat
         free = cols >= 0
         k = cols.shape[1]
         rows = structure.node_offsets(s, np.arange(len(cols)))[:, None] + np.arange(k)
-        got = q.reduced[np.ix_(rows[free], rows[free])]
+        got = q.reduced_submatrix(rows[free])
         want = Q[np.ix_(cols[free], cols[free])]
         np.testing.assert_allclose(got, want, rtol=1e-8, atol=1e-8 * np.abs(want).max())
     cols = layout["points"]
@@ -236,7 +236,7 @@ def test_core_equals_a_dense_gauss_newton_with_the_full_weight_matrix(block, pat
 
     # Redundancy numbers and w-tests of every group, correlated or not.
     for g, group in enumerate(problem.residual_groups):
-        r, w = observation_tests(structure, lin, q, g)
+        r, w = observation_tests(structure, lin, q, g)[:2]
         rows = ref["slices"][g]
         weighted = ref["weighted"][rows].reshape(r.shape)
         np.testing.assert_allclose(r[weighted], ref["r"][rows].reshape(r.shape)[weighted], rtol=1e-8, atol=1e-10)
@@ -362,7 +362,7 @@ def test_the_diagonal_statistics_are_the_shortcut_of_the_general_ones(block):
     """For an uncorrelated group observation_tests is redundancy_numbers and w_statistics exactly."""
     bundle, structure, lin, _, q = _solve_core(block)
     g = [x.name for x in bundle.problem.residual_groups].index("image_points")
-    r, w = observation_tests(structure, lin, q, g)
+    r, w = observation_tests(structure, lin, q, g)[:2]
     np.testing.assert_array_equal(r, redundancy_numbers(structure, lin, q, g))
     np.testing.assert_array_equal(w, w_statistics(lin.raw_residuals[g], bundle.problem.residual_groups[g].sigma, r))
 

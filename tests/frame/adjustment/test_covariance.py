@@ -11,6 +11,7 @@ import pytest
 
 from frame.adjustment import kernels
 from frame.adjustment.covariance import cofactors
+from frame.adjustment.linear_solvers import available_backends
 from frame.adjustment.normal_equations import Linearization, NormalEquationStructure
 from frame.adjustment.reliability import redundancy_numbers
 
@@ -22,9 +23,11 @@ PATHS = [
 ]
 
 
+@pytest.mark.parametrize("backend", available_backends())
 @pytest.mark.parametrize("path", PATHS)
 @pytest.mark.parametrize("case", CASES)
-def test_cofactors_and_redundancy_numbers_equal_the_dense_inverse(case, path, small_bundle, dense, monkeypatch):
+def test_cofactors_and_redundancy_numbers_equal_the_dense_inverse(case, path, backend, small_bundle, dense,
+                                                                  monkeypatch):
     if path == "numpy":
         monkeypatch.setenv("PUSHBROOM_NO_CODEGEN", "1")
         assert not kernels.available()
@@ -33,10 +36,20 @@ def test_cofactors_and_redundancy_numbers_equal_the_dense_inverse(case, path, sm
     lin = Linearization(structure)
     ref = dense.system(structure, lin)
     q_dense = dense.inverse(ref)
-    q = cofactors(structure, lin, "scipy")
+    q = cofactors(structure, lin, backend)
     n_r = structure.n_reduced
     scale = np.abs(q_dense).max()
-    np.testing.assert_allclose(q.reduced, q_dense[:n_r, :n_r], rtol=0, atol=1e-9 * scale)
+    index = np.arange(n_r)
+    np.testing.assert_allclose(q.reduced_submatrix(index), q_dense[:n_r, :n_r], rtol=0, atol=1e-9 * scale)
+    for (sa, sb), blocks in q.reduced_slots.items():  # the blocks of S, read by the statistics
+        n_b = len(structure.reduced_sets[sb])
+        table = structure.slot_tables[(sa, sb)]
+        expected = q.reduced_block(sa, table // n_b, sb, table % n_b)
+        np.testing.assert_array_equal(blocks, expected)
+        ka, kb = blocks.shape[1:]
+        rows = structure.node_offsets(sa, table // n_b)[:, None] + np.arange(ka)
+        cols = structure.node_offsets(sb, table % n_b)[:, None] + np.arange(kb)
+        np.testing.assert_allclose(blocks, q_dense[rows[:, :, None], cols[:, None, :]], rtol=0, atol=1e-9 * scale)
     for e, eliminated in enumerate(structure.eliminated_sets):  # every eliminated set: its blocks and cross terms
         d = eliminated.dim
         point_cols = ref.eliminated_offsets[e] + np.arange(eliminated.size)[:, None] * d + np.arange(d)

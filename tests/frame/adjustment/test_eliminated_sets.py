@@ -50,17 +50,19 @@ def test_points_in_two_eliminated_sets_give_the_estimates_and_statistics_of_one(
         np.testing.assert_allclose(two_problem.parameter_sets[name].values, points[rows], rtol=0,
                                    atol=1e-6 * sigma[rows].min())
         np.testing.assert_allclose(q_two.eliminated(name), q_one.points[rows], rtol=1e-7, atol=1e-12)
-    np.testing.assert_allclose(q_two.reduced, q_one.reduced, rtol=1e-7, atol=1e-9 * np.abs(q_one.reduced).max())
+    every = np.arange(st_one.n_reduced)
+    q_reduced_one, q_reduced_two = q_one.reduced_submatrix(every), q_two.reduced_submatrix(every)
+    np.testing.assert_allclose(q_reduced_two, q_reduced_one, rtol=1e-7, atol=1e-9 * np.abs(q_reduced_one).max())
     assert lin_two.cost() == pytest.approx(lin_one.cost(), rel=1e-9)
 
     # Redundancy numbers and w of every image point, whichever group it went to.
     g_one = [g.name for g in one.problem.residual_groups].index("image_points")
-    r_one, w_one = observation_tests(st_one, lin_one, q_one, g_one)
+    r_one, w_one = observation_tests(st_one, lin_one, q_one, g_one)[:2]
     point_of = one.problem.residual_groups[g_one].indices[2]
     is_ground = np.isin(point_of, ground)
     for name, keep in (("ground_points", is_ground), ("tie_points", ~is_ground)):
         g_two = [g.name for g in two_problem.residual_groups].index(f"image_points@{name}")
-        r_two, w_two = observation_tests(st_two, lin_two, q_two, g_two)
+        r_two, w_two = observation_tests(st_two, lin_two, q_two, g_two)[:2]
         np.testing.assert_allclose(r_two, r_one[keep], rtol=0, atol=1e-7)
         np.testing.assert_allclose(w_two, w_one[keep], rtol=1e-6, atol=1e-6)
 

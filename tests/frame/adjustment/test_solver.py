@@ -92,7 +92,7 @@ def test_converges_quickly_and_recovers_the_truth_within_the_predicted_sigmas(si
     # them together), so the test of the predicted precision uses the full EO covariance:
     # e^T Q^-1 e is chi-square with 6 n_images degrees of freedom.
     eo_slice = slice(structure.set_offset[structure.set_index["eo"]], structure.set_offset[structure.set_index["eo"] + 1])
-    q_eo = q.reduced[eo_slice, eo_slice]
+    q_eo = q.reduced_submatrix(np.arange(structure.n_reduced)[eo_slice])
     e = error.ravel()
     chi2_per_dof = e @ np.linalg.solve(q_eo, e) / len(e)
     assert 0.6 < chi2_per_dof < 1.5  # 99.9 % interval for 90 degrees of freedom is 0.6-1.45
@@ -110,7 +110,7 @@ def test_the_solution_is_a_stationary_point_of_the_cost(simulated):
     q = cofactors(structure, lin)
     dr, (de,), _ = ReducedSystem(structure, lin).solve(0.0, lambda m, check_rank=False: factorize(m))
     free = structure.reduced_free
-    sigma_r = np.sqrt(np.diag(q.reduced))[free]
+    sigma_r = np.sqrt(q.reduced_diagonal())[free]
     assert np.max(np.abs(dr[free]) / sigma_r) < 1e-4
     sigma_p = np.sqrt(np.einsum("nii->ni", q.points))
     assert np.max(np.abs(de) / sigma_p) < 1e-4

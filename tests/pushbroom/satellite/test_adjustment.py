@@ -11,8 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from frame.adjustment.covariance import cofactors
-from frame.bundle import BundleOptions, solve_components
+from frame.bundle import BundleOptions, solve_block
 from frame.components import assemble
 from frame.block import GroundPointTable, ImageObservationTable
 from helpers.kind_jacobians import assert_jacobians_match
@@ -46,11 +45,9 @@ def adjust(sim, control, correction=None, control_sigma_m=0.01):
     component = SatelliteImagesComponent(satellite_images(sim, correction), sim.frame, sim.spec.noise_px)
     assembly = assemble(ground_points(sim, control, control_sigma_m), [component])
     problem = assembly.problem
-    options = BundleOptions()
-    structure, summary, _, redundancy, lin, sigma0, _ = solve_components(
-        problem, options, assembly.image_group_indices(), [component])
-    q = cofactors(structure, lin, options.solver.linear_solver)
-    return assembly, summary, sigma0, component.results(problem, structure, q, sigma0, lin)
+    solution = solve_block(problem, BundleOptions(), assembly.image_group_indices(), [component])
+    return assembly, solution.summary, solution.sigma0, component.results(
+        problem, solution.structure, solution.q, solution.sigma0, solution.lin, solution.statistics)
 
 
 @pytest.fixture(scope="module")
