@@ -11,8 +11,10 @@ with the residuals and redundancy numbers of the adjustment at the current weigh
 scales the variances of every group by its estimate (C_k <- s_k^2 C_k: sigmas by s_k, covariance
 blocks by s_k^2), adjusts again, and estimates again, until every s_k^2 is within ``tolerance``
 of 1; the product of the factors applied is the estimated variance factor of the group.  A group
-whose redundancy is almost nothing (r_k below ``MIN_GROUP_REDUNDANCY``) cannot be estimated and
-keeps its given variances.
+with little redundancy (r_k below ``MIN_GROUP_REDUNDANCY``) is not estimated and keeps its
+given variances: the estimate's relative standard deviation is about sqrt(2 / r_k), and such a
+group drifts (a smaller variance lowers its r_k, which lowers the estimate again); a group
+whose r_k falls below it during the iteration keeps the factor it has reached.
 
 The scaling works on the problem's groups in place (``ResidualGroup.sigma``, or
 ``set_covariance`` for covariance blocks), multiplicatively, so that components which refresh
@@ -34,8 +36,8 @@ __all__ = ["VarianceComponentEstimate", "estimate_variance_components", "scale_o
 VCE_TOLERANCE = 1e-3
 #: Upper bound on the adjustments of the iteration.
 VCE_MAX_ITERATIONS = 30
-#: Groups with less redundancy than this are not estimated (their factor stays 1).
-MIN_GROUP_REDUNDANCY = 1.0
+#: Groups with less redundancy than this are not estimated (sqrt(2 / 5): 63 % uncertainty of the variance).
+MIN_GROUP_REDUNDANCY = 5.0
 
 
 @dataclass
@@ -50,6 +52,7 @@ class VarianceComponentEstimate:
         Estimated variance factor of each group: sigma_k^2 (its sigmas came out sqrt(factor)
         times the given ones); 1 for groups that were not estimated.
     estimated : ndarray of bool (n_groups,)
+        False for groups with too little redundancy (``MIN_GROUP_REDUNDANCY``) to be estimated.
     iterations : int
         Adjustments made after the first.
     converged : bool
@@ -117,6 +120,7 @@ def estimate_variance_components(adjust, max_iterations: int = VCE_MAX_ITERATION
     converged = False
     iterations = 0
     while True:
+        estimated &= np.array([g.redundancy >= MIN_GROUP_REDUNDANCY for g in stats.groups])
         step = np.array([g.variance_component if e else 1.0 for g, e in zip(stats.groups, estimated)])
         bad = estimated & ~(step > 0)
         if bad.any():

@@ -19,7 +19,7 @@ __all__ = ["register", "solve_bal_file", "solve_bal"]
 FUNCTION_TOLERANCE = 1e-6
 
 
-def solve_bal_file(path, max_iterations: int = 50, linear_solver=None) -> dict:
+def solve_bal_file(path, max_iterations: int = 50, linear_solver=None, statistics: bool = False) -> dict:
     """Read and solve a BAL file; returns the numbers the command prints.
 
     Returns
@@ -27,14 +27,17 @@ def solve_bal_file(path, max_iterations: int = 50, linear_solver=None) -> dict:
     dict
         ``initial_cost``, ``final_cost``, ``iterations``, ``converged``, ``message``,
         ``seconds`` {``total``, ``jacobian``, ``normal_equations``, ``linear_solve``} and
-        ``cameras``/``points``/``observations`` (counts).
+        ``cameras``/``points``/``observations`` (counts); with ``statistics`` also
+        ``statistics`` (:func:`frame.bal.statistics.bal_statistics`, under a minimal datum) and
+        ``seconds["statistics"]`` (not part of ``total``).
     """
     from frame.bal import read_bal
 
-    return solve_bal(read_bal(path), max_iterations=max_iterations, linear_solver=linear_solver)
+    return solve_bal(read_bal(path), max_iterations=max_iterations, linear_solver=linear_solver,
+                     statistics=statistics)
 
 
-def solve_bal(data, max_iterations: int = 50, linear_solver=None) -> dict:
+def solve_bal(data, max_iterations: int = 50, linear_solver=None, statistics: bool = False) -> dict:
     """Solve a :class:`frame.bal.BalData` in memory; the same dict as :func:`solve_bal_file`
     plus ``cameras_solution`` (n, 9) and ``points_solution`` (n, 3) in BAL conventions."""
     from frame.adjustment.solver import SolverOptions, solve
@@ -50,6 +53,13 @@ def solve_bal(data, max_iterations: int = 50, linear_solver=None) -> dict:
     )
     summary = solve(bal.problem, options)
     total = time.perf_counter() - started
+    extra = {}
+    if statistics:
+        from frame.bal.statistics import bal_statistics
+
+        started = time.perf_counter()
+        extra["statistics"] = bal_statistics(bal.problem, summary.weights, linear_solver)
+        extra["statistics_s"] = time.perf_counter() - started
     return {
         "initial_cost": summary.initial_cost,
         "final_cost": summary.final_cost,
@@ -61,7 +71,9 @@ def solve_bal(data, max_iterations: int = 50, linear_solver=None) -> dict:
             "jacobian": summary.seconds["jacobian"],
             "normal_equations": summary.seconds["normal_equations"],
             "linear_solve": summary.seconds["linear_solve"],
+            **({"statistics": extra["statistics_s"]} if statistics else {}),
         },
+        **({"statistics": extra["statistics"]} if statistics else {}),
         "cameras_solution": bal_cameras(bal.problem),
         "points_solution": bal.problem.parameter_sets["points"].values.copy(),
         "cameras": data.n_cameras,
@@ -78,10 +90,13 @@ def command_bal(args) -> int:
             from frame.errors import InputError
 
             raise InputError(f"--max-iterations: expected an integer >= 1, found {args.max_iterations}")
-        result = solve_bal_file(args.file, max_iterations=args.max_iterations)
+        result = solve_bal_file(args.file, max_iterations=args.max_iterations, statistics=args.statistics)
         if args.json:
             keys = ("initial_cost", "final_cost", "iterations", "seconds")
-            print(json.dumps({k: result[k] for k in keys}))
+            out = {k: result[k] for k in keys}
+            if args.statistics:
+                out["statistics"] = _statistics_json(result["statistics"])
+            print(json.dumps(out))
         else:
             s = result["seconds"]
             print(
@@ -93,11 +108,30 @@ def command_bal(args) -> int:
                 f"seconds       total {s['total']:.3f} (Jacobian {s['jacobian']:.3f}, "
                 f"normal equations/Schur {s['normal_equations']:.3f}, linear solve {s['linear_solve']:.3f})"
             )
+            if args.statistics:
+                st = _statistics_json(result["statistics"])
+                print(f"sigma0        {st['sigma0']:.4f} px a posteriori (a priori 1 px), redundancy "
+                      f"{st['redundancy']} (minimal datum: 7 coordinates held)\n"
+                      f"redundancy numbers: mean {st['mean_redundancy_number']:.3f}; |w| > 3.29: "
+                      f"{st['w_above_critical']} of {st['tested']} components; largest MDB {st['max_mdb_px']:.3f} px\n"
+                      f"statistics    {s['statistics']:.3f} s")
         if not result["converged"]:
             print(f"pushbroom bal: {result['message']}", file=sys.stderr)
         return EXIT_OK if result["converged"] else EXIT_NOT_CONVERGED
 
     return run_guarded(action)
+
+
+def _statistics_json(stats) -> dict:
+    """The summary of the BAL statistics that the command prints (numbers of the one group)."""
+    import numpy as np
+
+    tests = stats.tests["bal_observations"]
+    tested = np.isfinite(tests.w)
+    return {"sigma0": stats.sigma0, "redundancy": stats.redundancy,
+            "mean_redundancy_number": float(np.mean(tests.redundancy[tested])) if tested.any() else float("nan"),
+            "w_above_critical": int(np.sum(np.abs(tests.w[tested]) > 3.29)), "tested": int(tested.sum()),
+            "max_mdb_px": float(np.max(tests.mdb[tested])) if tested.any() else float("nan")}
 
 
 def register(commands, simulate_kinds) -> None:
@@ -106,4 +140,6 @@ def register(commands, simulate_kinds) -> None:
     p.add_argument("file", help="BAL problem file, plain or bzip2-compressed")
     p.add_argument("--json", action="store_true", help="print one JSON line with costs, iterations and seconds")
     p.add_argument("--max-iterations", type=int, default=50, help="Levenberg-Marquardt iterations at most (default 50)")
+    p.add_argument("--statistics", action="store_true",
+                   help="also sigma0, redundancy numbers, w-tests and minimal detectable blunders (under a minimal datum)")
     p.set_defaults(func=command_bal)

@@ -41,6 +41,24 @@ def test_text_output(tmp_path, capsys):
         assert words in out
 
 
+def test_statistics_option(tmp_path, capsys):
+    """``--statistics``: sigma0 (the simulated noise is 0.5 px, the a priori sigma 1 px) and the tests."""
+    _, start = simulate_bal(n_cameras=5, n_points=40, seed=3, noise_px=0.5)
+    path = tmp_path / "small.txt"
+    write_bal(path, start)
+    assert main(["bal", str(path), "--json", "--statistics"]) == 0
+    result = json.loads(capsys.readouterr().out.strip())
+    stats = result["statistics"]
+    redundancy = 2 * 200 - (5 * 9 + 40 * 3 - 7)
+    assert stats["redundancy"] == redundancy and 0.35 < stats["sigma0"] < 0.65
+    assert np.isclose(stats["sigma0"], np.sqrt(2 * result["final_cost"] / redundancy), rtol=1e-9)
+    assert stats["tested"] > 0.9 * 400 and 0 < stats["mean_redundancy_number"] < 1
+    assert "statistics" in result["seconds"]
+    assert main(["bal", str(path), "--statistics"]) == 0
+    out = capsys.readouterr().out
+    assert "sigma0" in out and "minimal datum" in out and "|w| > 3.29" in out
+
+
 def test_bad_file_exit_code(tmp_path, capsys):
     path = tmp_path / "bad.txt"
     path.write_text("1 1 1\n0 3 1.0 2.0\n" + "0\n" * 12)

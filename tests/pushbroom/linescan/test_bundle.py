@@ -207,3 +207,27 @@ def test_the_result_does_not_depend_on_the_starting_points(acceptance, acceptanc
                              b.problem.parameter_sets["points"].values[obs["point"]])
     sigma_x = b.problem.group("linescan_image_points").sigma[:, 0]
     np.testing.assert_allclose(sigma_x, obs["sigma_px"] * np.abs(rate), rtol=1e-5)
+
+
+def test_variance_components_of_a_line_block_keep_their_factors_through_the_refresh(small_sim):
+    """The along-track sigmas are refreshed at the adjusted points by rescaling: the estimated factor stays."""
+    from dataclasses import replace
+
+    from frame.bundle import BundleOptions
+    from pushbroom.linescan.bundle import image_motion_rate
+
+    block = copy.deepcopy(small_sim.block)
+    res = adjust_linescan_block(block, replace(BundleOptions.from_settings(block.settings), variance_components=True))
+    estimate = res.statistics.variance_components
+    assert estimate.converged
+    labels = [label for label in estimate.labels if label.startswith("line image points, sensor ")]
+    assert len(labels) == 1
+    factor = estimate.as_dict()[labels[0]]
+    assert 0.5 < factor < 2.0  # the image sigma of the simulation is the given one
+    b = res.bundle
+    obs = b.line_obs
+    rate = image_motion_rate(b.model, obs["strip"], obs["time"], obs["half_period"], obs["focal"],
+                             b.problem.parameter_sets["points"].values[obs["point"]])
+    sigma = b.problem.group("linescan_image_points").sigma
+    np.testing.assert_allclose(sigma[:, 0], np.sqrt(factor) * obs["sigma_px"] * np.abs(rate), rtol=1e-5)
+    np.testing.assert_allclose(sigma[:, 1], np.sqrt(factor) * obs["sigma_px"] * obs["pixel"], rtol=1e-12)
