@@ -178,8 +178,9 @@ def _point_effects(st, q, group_index, jac, along, whitening, weights):
     """|nabla x_p| (n, m): the shift of each observation's eliminated block by the blunder ``along`` of one component.
 
     G = Q_p. J_w^T (d, m) per observation from the cofactors of its block with the reduced nodes
-    it touches (Q_re of its incidences) and with itself (Q_pp); then nabla x_p = G (W e_i) nabla_i
-    with the whitening of the weights the solution used (sqrt(p) / sigma_i, or sqrt(p) W).
+    it touches (Q_re of its incidences) and with itself (Q_pp), formed as G^T = J_w Q_.p by the
+    gathering product kernel; then nabla x_p = G (W e_i) nabla_i with the whitening of the
+    weights the solution used (sqrt(p) / sigma_i, or sqrt(p) W).
     """
     group = st.problem.residual_groups[group_index]
     reduced, pe, e = st.group_layout[group_index]
@@ -188,20 +189,26 @@ def _point_effects(st, q, group_index, jac, along, whitening, weights):
     n, m = along.shape
     out = np.full((n, m), np.nan)
     blocks = group.indices[pe]
+    compiled = kernels.available()
     for a in range(0, n, EFFECT_CHUNK):
         sl = slice(a, min(a + EFFECT_CHUNK, n))
-        g = np.einsum("nij,nmj->nim", q.eliminated_blocks[e][blocks[sl]], jac[pe][sl])  # Q_pp J_e^T
-        for pa, sa in reduced:
-            cross = q.cross_incidence[e][sa][st.incidence_of[(group_index, pa)][sl]]  # Q_re (n, k, d)
-            g += np.einsum("nki,nmk->nim", cross, jac[pa][sl])
+        # G^T = J_e Q_pp + sum_a J_a Q_re (m, d) per observation (Q symmetric), gathered in place.
+        parts = [(jac[pe][sl], q.eliminated_blocks[e], blocks[sl])]
+        parts += [(jac[pa][sl], q.cross_incidence[e][sa], st.incidence_of[(group_index, pa)][sl]) for pa, sa in reduced]
+        if compiled:
+            g = np.empty((sl.stop - sl.start, m, q.eliminated_blocks[e].shape[1]))
+            for k, (j, cofactor, index) in enumerate(parts):
+                kernels.matmul_gather_scatter(np.ascontiguousarray(j), cofactor, index, g, overwrite=(k == 0))
+        else:
+            g = sum(np.matmul(j, cofactor[index]) for j, cofactor, index in parts)
         if whitening is None:
             # J_w already carries sqrt(p) / sigma; W e_i nabla_i = sqrt(p) e_i delta0 / sqrt(r) (along).
             scale = along[sl] if weights is None else along[sl] * np.sqrt(weights[sl])[:, None]
-            out[sl] = np.linalg.norm(g, axis=1) * scale
+            out[sl] = np.sqrt(np.sum(g * g, axis=2)) * scale
         else:
             wc = whitening[sl] if weights is None else whitening[sl] * np.sqrt(weights[sl])[:, None, None]
-            effect = np.einsum("nim,nmc->nic", g, wc) * along[sl][:, None, :]
-            out[sl] = np.linalg.norm(effect, axis=1)
+            effect = np.matmul(wc.transpose(0, 2, 1), g) * along[sl][:, :, None]  # (W e_c)^T G^T per component c
+            out[sl] = np.sqrt(np.sum(effect * effect, axis=2))
     return np.where(np.isfinite(along), out, np.nan)
 
 

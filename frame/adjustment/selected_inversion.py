@@ -33,6 +33,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
+from threadpoolctl import threadpool_limits
 
 from ..errors import InputError
 
@@ -185,7 +186,12 @@ class SelectedInverse:
         local_row = (column - self.first_column[k]) + _ranges(counts)
         factor = np.zeros(self.nnz)
         factor[self.block_offset[k] + local_row * self.width[k] + (column - self.first_column[k])] = lower.data
-        self.values = self._invert(factor)
+        # One BLAS thread: the blocks of a supernode are small to medium products, and the
+        # threads of a multithreaded BLAS spin-wait between them; measured on the 2,000-image
+        # block, 0.4 s with one thread against 2.5 - 4.7 s with two on a busy 2-core machine
+        # (benchmarks/posterior_precision.py).
+        with threadpool_limits(limits=1, user_api="blas"):
+            self.values = self._invert(factor)
 
     def _local_rows(self, supernode, rows):
         """Position of ``rows`` in the row lists of ``supernode`` (-1 where not in the pattern)."""
