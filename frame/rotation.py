@@ -35,6 +35,7 @@ __all__ = [
     "rotation_from_rotvec_sx",
     "rotvec_from_rotation",
     "rotation_from_quaternion",
+    "quaternion_from_rotation",
     "skew",
 ]
 
@@ -268,3 +269,46 @@ def rotation_from_quaternion(q, scalar_first: bool = False):
     r[..., 2, 1] = 2 * (y * z + x * w)
     r[..., 2, 2] = 1 - 2 * (x * x + y * y)
     return r
+
+
+def quaternion_from_rotation(m, scalar_first: bool = False):
+    """Unit quaternions of rotation matrices, the inverse of :func:`rotation_from_quaternion`.
+
+    Shepperd's method: of 4w^2 = 1 + m11 + m22 + m33, 4x^2 = 1 + m11 - m22 - m33, 4y^2 = 1 - m11
+    + m22 - m33 and 4z^2 = 1 - m11 - m22 + m33 the largest gives its component from a square root,
+    and the other three come from the off-diagonal sums and differences divided by it, e.g. with w
+    largest: x = (m32 - m23) / 4w, y = (m13 - m31) / 4w, z = (m21 - m12) / 4w.  This never divides
+    by a small number.  The sign is chosen with w >= 0 (q and -q are the same rotation).
+
+    Parameters
+    ----------
+    m : array_like, shape (..., 3, 3)
+        Rotation matrices.
+    scalar_first : bool
+        Return (w, x, y, z) instead of (x, y, z, w).
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+    """
+    m = np.asarray(m, dtype=float)
+    if m.shape[-2:] != (3, 3):
+        raise InputError(f"quaternion_from_rotation: argument 'm' must have shape (..., 3, 3), found {m.shape}")
+    d0, d1, d2 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
+    squares = np.stack([1 + d0 + d1 + d2, 1 + d0 - d1 - d2, 1 - d0 + d1 - d2, 1 - d0 - d1 + d2], axis=-1)
+    largest = np.argmax(squares, axis=-1)
+    root = np.sqrt(np.maximum(np.take_along_axis(squares, largest[..., None], axis=-1)[..., 0], 0.0))
+    denominator = 2.0 * root  # = 4 * (the largest component)
+    sum_xy, sum_xz, sum_yz = m[..., 0, 1] + m[..., 1, 0], m[..., 0, 2] + m[..., 2, 0], m[..., 1, 2] + m[..., 2, 1]
+    dif_x, dif_y, dif_z = m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]
+    half = root / 2.0
+    candidates = np.stack([
+        np.stack([half, dif_x / denominator, dif_y / denominator, dif_z / denominator], axis=-1),  # w largest
+        np.stack([dif_x / denominator, half, sum_xy / denominator, sum_xz / denominator], axis=-1),  # x largest
+        np.stack([dif_y / denominator, sum_xy / denominator, half, sum_yz / denominator], axis=-1),  # y largest
+        np.stack([dif_z / denominator, sum_xz / denominator, sum_yz / denominator, half], axis=-1),  # z largest
+    ], axis=-2)
+    wxyz = np.take_along_axis(candidates, largest[..., None, None], axis=-2)[..., 0, :]
+    wxyz = np.where(wxyz[..., :1] < 0, -wxyz, wxyz)
+    wxyz = wxyz / np.linalg.norm(wxyz, axis=-1, keepdims=True)
+    return wxyz if scalar_first else np.concatenate([wxyz[..., 1:], wxyz[..., :1]], axis=-1)

@@ -118,6 +118,7 @@ COMMAND_MODULES: list = [
     "pushbroom.commands.ads",
     "pushbroom.commands.bal",
     "pushbroom.commands.compare",
+    "pushbroom.commands.convert",
     "pushbroom.commands.georef",
     "pushbroom.commands.ortho",
     "pushbroom.commands.rpc",

@@ -16,6 +16,8 @@ name            set                                                         para
 ``gruen44``     Gruen's orthogonal set on a 5 x 5 grid                      44
 ``legendre``    Legendre polynomials of degree N (Tang et al.)              2 (N+1)^2 - 6
 ``fourier``     Fourier series of degree N (Tang et al.)                    8 N^2 + 8 N
+``radial_       radial-tangential distortion of the ideal normalised        5
+tangential``    point (the camera models of COLMAP sparse models)
 ==============  ==========================================================  ============
 """
 
@@ -29,6 +31,7 @@ from .fourier import FourierModel
 from .gruen44 import Gruen44Model
 from .gruen_digital import GruenDigitalModel
 from .legendre import LegendreModel
+from .radial_tangential import RadialTangentialModel
 
 __all__ = [
     "AdditionalParameterModel",
@@ -41,13 +44,14 @@ __all__ = [
 ]
 
 #: Every value of ``self_calibration`` (``"none"`` first).
-SET_NAMES = ("none", "brown", "gruen", "ebner12", "gruen44", "legendre", "fourier")
+SET_NAMES = ("none", "brown", "gruen", "ebner12", "gruen44", "legendre", "fourier", "radial_tangential")
 #: Sets with a selectable degree, and their default and smallest degree.
 DEFAULT_DEGREE = {"legendre": 3, "fourier": 1}
 MIN_DEGREE = {"legendre": 2, "fourier": 1}
 DEGREE_SETS = tuple(DEFAULT_DEGREE)
 
-_FIXED = {"brown": BrownModel, "gruen": GruenDigitalModel, "ebner12": Ebner12Model, "gruen44": Gruen44Model}
+_FIXED = {"brown": BrownModel, "gruen": GruenDigitalModel, "ebner12": Ebner12Model, "gruen44": Gruen44Model,
+          "radial_tangential": RadialTangentialModel}
 _CACHE: dict = {}
 
 

@@ -115,6 +115,13 @@ class AdditionalParameterModel:
         """
         raise NotImplementedError
 
+    def check_values(self, conventional, interior_mm, geometry: FocalPlaneGeometry) -> str | None:
+        """Why the given conventional values cannot be used with this interior orientation and
+        format (a sentence for the error message), or None.  Every set's corrections are defined
+        for any values except where a set says otherwise (``radial_tangential`` inverts a
+        polynomial and checks that the inversion holds over the format)."""
+        return None
+
     def conventional_exponents(self) -> np.ndarray:
         """e_i with conventional = internal * b_d^(-e_i) (b_d the half-diagonal); 0 for mm amplitudes."""
         return np.zeros(self.n_parameters)

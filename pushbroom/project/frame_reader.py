@@ -90,7 +90,7 @@ def _read_camera(table: dict, at: KeyPath) -> FrameCameraSpec:
     model, degree = _read_self_calibration(table, at)
     interior_sigma = _interior_sigma(table, at, model)
     ap_values, ap_sigma = _additional_parameters(table, at, model, interior_sigma)
-    return FrameCameraSpec(
+    spec = FrameCameraSpec(
         id=camera_id,
         focal_length_mm=CAMERA.get(table, "focal_length", at),
         pixel_size_mm=CAMERA.get(table, "pixel_size", at),
@@ -105,6 +105,13 @@ def _read_camera(table: dict, at: KeyPath) -> FrameCameraSpec:
         earth_curvature=CAMERA.get(table, "earth_curvature", at),
         refraction=CAMERA.get(table, "refraction", at),
     )
+    if model is not None:
+        # A set may hold only for some values (radial_tangential inverts a polynomial over the format).
+        reason = model.check_values(ap_values, spec.interior_mm, spec.focal_plane_geometry)
+        if reason is not None:
+            raise at.key("self_calibration_values").error(
+                f"expected values of the set {json.dumps(model.name)} usable over the whole image, found {reason}")
+    return spec
 
 
 def _read_self_calibration(table: dict, at: KeyPath):

@@ -66,7 +66,7 @@ __all__ = [
     "EO_COLUMNS", "EO_SIGMA_COLUMNS", "OPK_COLUMNS", "NAV_COLUMNS", "IMAGES", "GROUND_POINTS", "IMAGE_POINTS", "STRIPS", "TRAJECTORY_CSV",
     "LINE_TIMES", "SATELLITE_IMAGES", "ROLES",
     # CSV files of the command line
-    "ADJUSTED_IMAGES", "georef_ground_points", "GEOREF_PIXELS", "RPC_GROUND_POINTS", "RPC_IMAGE_POINTS", "RPC_CONTROL",
+    "ADJUSTED_IMAGES", "ADJUSTED_POINTS", "EXCHANGE_IDS", "georef_ground_points", "GEOREF_PIXELS", "RPC_GROUND_POINTS", "RPC_IMAGE_POINTS", "RPC_CONTROL",
     # sensor model files
     "TRAJECTORY_SAMPLES", "MODEL_TYPE_KEY", "FRAME_MODEL", "LINESCAN_MODEL", "RPC_MODEL", "EMPIRICAL_MODELS",
     "SATELLITE_MODEL",
@@ -349,6 +349,29 @@ ADJUSTED_IMAGES = CsvSchema("out/images.csv", (
     Column("image", IdCells()),
     Column("camera", IdCells(), required=False),
 ) + _ADJUSTED_EO)
+
+
+#: ``DIR/out/points.csv`` of ``pushbroom adjust``: the adjusted points in the project CRS (x, y, z
+#: read by :func:`coordinate_cells`), their posterior sigmas (empty: undetermined) and role.
+ADJUSTED_POINTS = CsvSchema("out/points.csv", (
+    Column("point", IdCells()),
+    *(Column(c, NumberCells(COORDINATE_M)) for c in "xyz"),
+    *(Column(f"sigma_{c}", _SIGMA_M, required=False) for c in "xyz"),
+    Column("role", ChoiceCells(ROLES + ("tie",))),
+))
+
+#: ``project_ids.csv`` beside a COLMAP model that ``pushbroom convert`` exported: the project id of
+#: every CAMERA_ID and POINT3D_ID, each point with one of its observations (image, col, row; empty
+#: for cameras) by which the model is checked to still number its points so
+#: (docs/exchange-formats.md).
+EXCHANGE_IDS = CsvSchema("project_ids.csv", (
+    Column("kind", ChoiceCells(("camera", "point"))),
+    Column("colmap_id", CountCells(0, 10 ** 15 - 1, what="an integer COLMAP id")),
+    Column("project_id", IdCells()),
+    Column("image", IdCells(allow_empty=True)),
+    Column("col", NumberCells(PIXEL_PX, allow_empty=True)),
+    Column("row", NumberCells(PIXEL_PX, allow_empty=True)),
+))
 
 
 def georef_ground_points(geographic: bool) -> CsvSchema:

@@ -463,10 +463,12 @@ def _first(mask: np.ndarray):
 
 @dataclass(frozen=True)
 class IdCells(Cells):
-    """Ids (and other text): stripped strings, never empty."""
+    """Ids (and other text): stripped strings, never empty (unless ``allow_empty``: then ``""``)."""
+
+    allow_empty: bool = False
 
     def read(self, table: CsvTable, name: str) -> np.ndarray:
-        return table.text(name)
+        return table.text(name, allow_empty=self.allow_empty)
 
 
 @dataclass(frozen=True)
