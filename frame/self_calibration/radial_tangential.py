@@ -6,15 +6,16 @@ the COLMAP sparse-model format (SIMPLE_RADIAL, RADIAL, OPENCV, and the pinholes 
 lengths): the lens *distorts the ideal point*, in coordinates normalised by the focal length
 and with the image rows pointing down,
 
-    u = x̄_ideal / (f (1 + aspect)),      v = -ȳ_ideal / f                (ideal, normalised)
+    u = x̄_ideal / f,                     v = -ȳ_ideal / f                (ideal, normalised)
     r² = u² + v²,   radial = k1 r² + k2 r⁴
     u_d = u + u radial + 2 p1 u v + p2 (r² + 2 u²)
     v_d = v + v radial + 2 p2 u v + p1 (r² + 2 v²)
     x̄ = f (1 + aspect) u_d,              ȳ = -f v_d                      (measured)
 
 with x̄ = x - x0, ȳ = y - y0 in mm (focal-plane system of :mod:`frame.camera`, y up) and f the
-principal distance.  ``aspect`` = f_x / f_y - 1 is the relative difference of the two focal
-lengths of such models (f = f_y; 0 for square pixels).  The parameters are exactly the numbers
+principal distance: x̄_ideal = -f U/W, ȳ_ideal = -f V/W are the chapter's ideal projection.
+``aspect`` = f_x / f_y - 1 is the relative difference of the two focal lengths of such models
+(f = f_y; 0 for square pixels): it scales the measured x only.  The parameters are exactly the numbers
 of those files (k1, k2, p1, p2 dimensionless, on the normalised coordinates), so a camera read
 from a COLMAP model is this set with its values, nothing fitted.
 
@@ -98,9 +99,8 @@ class RadialTangentialModel(AdditionalParameterModel):
         f = interior[0]
         xb, yb = reduced_coordinates(xy, interior)
         aspect, k1, k2, p1, p2 = (params[i] for i in range(5))
-        fx = f * (1 + aspect)
-        u, v = undistort_normalised(xb / fx, -yb / f, k1, k2, p1, p2)
-        return ca.vertcat(fx * u - xb, -f * v - yb)
+        u, v = undistort_normalised(xb / (f * (1 + aspect)), -yb / f, k1, k2, p1, p2)
+        return ca.vertcat(f * u - xb, -f * v - yb)
 
     def check_values(self, conventional, interior_mm, geometry: FocalPlaneGeometry) -> str | None:
         """Why these values cannot be used (a sentence), or None: the inversion must reproduce every

@@ -6,8 +6,8 @@ POINTS2D list even when it is empty.  Fields are separated by blanks; an image N
 (a name with blanks cannot be written in this format, so the writer refuses it).  Numbers are
 read in bulk: the numeric fields of points3D.txt with one numpy call over the whole file, each
 image's POINTS2D list with one; only when a call fails is the file searched for the offending
-line and field, to name them.  Writing uses 17 significant digits, so that text models read back
-bit for bit.
+line and field, to name them.  Writing uses the shortest text that reads back to the same double (at
+most 17 significant digits), so that text models read back bit for bit.
 """
 
 from __future__ import annotations
@@ -205,7 +205,7 @@ def read_points_text(path: Path) -> ColmapPoints:
     values = _bulk_numbers("\n".join(lines)) if lines else np.zeros(0)
     if values is None or len(values) != counts.sum():
         _locate_bad_field(path, numbers, lines)
-    start = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    start = (np.cumsum(counts) - counts).astype(np.int64)
     head = values[start[:, None] + np.arange(8)] if len(lines) else np.zeros((0, 8))
     _check_head(path, numbers, head)
     track_length = (counts - 8) // 2
@@ -261,8 +261,8 @@ def read_text_model(folder) -> ColmapModel:
 
 
 def _g(values) -> list:
-    """Numbers with 17 significant digits (read back exactly)."""
-    return [format(float(v), ".17g") for v in np.asarray(values, dtype=float).ravel()]
+    """Numbers as the shortest text that reads back to the same double (at most 17 digits)."""
+    return list(map(repr, np.asarray(values, dtype=float).ravel().tolist()))
 
 
 def cameras_text(cameras: ColmapCameras) -> str:
@@ -280,14 +280,14 @@ def images_text(images: ColmapImages) -> str:
     lines = ["# Image list with two lines of data per image:",
              "#   IMAGE_ID, QW, QX, QY, QZ, TX, TY, TZ, CAMERA_ID, NAME", "#   POINTS2D[] as (X, Y, POINT3D_ID)",
              f"# Number of images: {n}, mean observations per image: {observations / n if n else 0:.6f}"]
-    xy = np.char.mod("%.17g", images.xy)
-    point_ids = images.point3d_ids.astype(str)
+    x, y = _g(images.xy[:, 0]), _g(images.xy[:, 1])
+    point_ids = list(map(str, images.point3d_ids.tolist()))
+    triples = list(map(" ".join, zip(x, y, point_ids)))
+    pose = _g(np.column_stack([images.quaternion_wxyz, images.translation]))
     for i in range(n):  # per image: its POINTS2D list joined in one call
-        pose = _g(np.concatenate([images.quaternion_wxyz[i], images.translation[i]]))
-        lines.append(" ".join([str(int(images.ids[i])), *pose, str(int(images.camera_ids[i])), str(images.names[i])]))
-        a, b = images.points2d_start[i], images.points2d_start[i + 1]
-        triples = np.column_stack([xy[a:b], point_ids[a:b]])
-        lines.append(" ".join(triples.ravel().tolist()))
+        head = [str(int(images.ids[i])), *pose[7 * i:7 * i + 7], str(int(images.camera_ids[i])), str(images.names[i])]
+        lines.append(" ".join(head))
+        lines.append(" ".join(triples[images.points2d_start[i]:images.points2d_start[i + 1]]))
     return "\n".join(lines) + "\n"
 
 
@@ -297,14 +297,12 @@ def points_text(points: ColmapPoints) -> str:
     lines = ["# 3D point list with one line of data per point:",
              "#   POINT3D_ID, X, Y, Z, R, G, B, ERROR, TRACK[] as (IMAGE_ID, POINT2D_IDX)",
              f"# Number of points: {n}, mean track length: {length.mean() if n else 0:.6f}"]
-    head = np.column_stack([points.ids.astype(str), np.char.mod("%.17g", points.xyz), points.rgb.astype(str),
-                            np.char.mod("%.17g", points.error)])
-    heads = [" ".join(row) for row in head.tolist()]
-    track = np.column_stack([points.track_image.astype(str), points.track_point2d.astype(str)])
-    pairs = [" ".join(row) for row in track.tolist()]
-    for i in range(n):
-        a, b = points.track_start[i], points.track_start[i + 1]
-        lines.append(" ".join([heads[i], *pairs[a:b]]))
+    xyz = _g(points.xyz)
+    heads = list(map(" ".join, zip(map(str, points.ids.tolist()), xyz[0::3], xyz[1::3], xyz[2::3],
+                                   *(map(str, points.rgb[:, k].tolist()) for k in range(3)), _g(points.error))))
+    pairs = list(map(" ".join, zip(map(str, points.track_image.tolist()), map(str, points.track_point2d.tolist()))))
+    start = points.track_start.tolist()
+    lines += [" ".join([heads[i], *pairs[start[i]:start[i + 1]]]) for i in range(n)]
     return "\n".join(lines) + "\n"
 
 

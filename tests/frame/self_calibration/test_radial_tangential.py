@@ -21,7 +21,7 @@ def forward(xy_ideal_mm, interior, values):
     f, x0, y0 = interior
     aspect, k1, k2, p1, p2 = values
     fx = f * (1 + aspect)
-    u, v = (xy_ideal_mm[:, 0] - x0) / fx, -(xy_ideal_mm[:, 1] - y0) / f
+    u, v = (xy_ideal_mm[:, 0] - x0) / f, -(xy_ideal_mm[:, 1] - y0) / f
     r2 = u * u + v * v
     radial = k1 * r2 + k2 * r2 ** 2
     ud = u + u * radial + 2 * p1 * u * v + p2 * (r2 + 2 * u * u)
