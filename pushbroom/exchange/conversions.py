@@ -299,7 +299,7 @@ def _opk_to_project(source: Path, target: Path, kind: str, options: ConvertOptio
     opk = read_opk(source, options.layout, gnss_sigma_m=options.gnss_sigma_m, imu_sigma_deg=options.imu_sigma_deg)
     cameras, crs, write_toml = _target_cameras(target, options)
     notes = []
-    if opk.crs is not None and crs is not None and validate_crs(opk.crs).to_wkt() != validate_crs(crs).to_wkt():
+    if opk.crs is not None and crs is not None and not _same_crs(opk.crs, crs):
         raise ProjectFormatError(f"expected the CRS of {target / 'project.toml'} (crs = {crs!r}), found {opk.crs} named in "
                                  "the file: convert the coordinates first, or fix the project's crs", path=source)
     if "camera" in options.layout.columns:
@@ -323,6 +323,16 @@ def _opk_to_project(source: Path, target: Path, kind: str, options: ConvertOptio
     elif crs is None and opk.crs is not None:
         notes.append(f"the file names {opk.crs}: the project's crs")
     return Conversion(target, files, notes)
+
+
+def _same_crs(a: str, b: str) -> bool:
+    """Whether two crs values of the project format name the same CRS (``"local"`` only itself)."""
+    from ..geodesy.block_frame import validate_crs
+
+    parsed_a, parsed_b = validate_crs(a), validate_crs(b)
+    if parsed_a is None or parsed_b is None:
+        return parsed_a is None and parsed_b is None
+    return parsed_a == parsed_b
 
 
 def _refuse_repeated(ids: np.ndarray, lines: np.ndarray, path: Path, what: str) -> None:

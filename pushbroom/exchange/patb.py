@@ -235,7 +235,7 @@ def read_orientations(path, matrix: str = "object_from_image"):
         k = records[len(records) // 3 * 3][0]
         raise ProjectFormatError(f"expected three records per photo (photo X0 Y0 Z0; a11 a12 a13 a21 a22; a23 a31 a32 "
                                  f"a33), found {len(records) % 3} record(s) of an incomplete photo", path=path, line=k + 1)
-    ids, centre, a, numbers = [], [], [], []
+    ids, centre, a, numbers, matrix_lines = [], [], [], [], []
     expected = (4, 5, 4)
     names = (("photo", "X0", "Y0", "Z0"), ("a11", "a12", "a13", "a21", "a22"), ("a23", "a31", "a32", "a33"))
     for p in range(len(records) // 3):  # per photo
@@ -250,6 +250,7 @@ def read_orientations(path, matrix: str = "object_from_image"):
         centre.append(values[:3])
         a.append(values[3:])
         numbers.append(group[0][0] + 1)
+        matrix_lines.append(group[1][0] + 1)
     a = np.array(a, dtype=float).reshape(-1, 3, 3)
     m = _matrix_to_m(a, matrix)
     product = np.einsum("nij,nkj->nik", m, m) - np.eye(3)
@@ -258,7 +259,7 @@ def read_orientations(path, matrix: str = "object_from_image"):
         k = bad[0]
         raise ProjectFormatError(f"expected a rotation matrix (orthonormal to {_ORTHONORMAL:g}, determinant +1) for photo "
                                  f"{ids[k]!r}, found deviations of {np.abs(product[k]).max():.3g} and determinant "
-                                 f"{np.linalg.det(m[k]):.9g}", path=path, line=int(numbers[k]) + 1, column="a11")
+                                 f"{np.linalg.det(m[k]):.9g}", path=path, line=int(matrix_lines[k]), column="a11")
     omega, phi, kappa = opk_from_rotation(m)
     seen = {}
     for photo, line in zip(ids, numbers):
