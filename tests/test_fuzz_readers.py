@@ -13,7 +13,9 @@ twenty nines), a field emptied, garbage and invalid UTF-8 inserted, flipped byte
 - the WorldView, DIMAP and CSM ISD readers (``read_satellite_metadata`` and the sensor model it
   builds, as ``pushbroom georef`` does) on the real metadata of ``../shared/data`` (optional
   outside CI, see tests/helpers/shared_data.py);
-- the BAL reader (``read_bal``), plain and bzip2-compressed.
+- the BAL reader (``read_bal``), plain and bzip2-compressed;
+- the exchange formats of ``pushbroom convert``: COLMAP models (text and binary, read, checked and
+  mapped onto a frame block), an omega-phi-kappa text file, the three PAT-B files.
 
 Every outcome must be a result or an :class:`frame.errors.InputError` (``ProjectFormatError``
 included) whose message names a file of the input; any other exception is a defect and is
@@ -44,6 +46,14 @@ from frame.errors import InputError, ProjectFormatError
 from helpers.satellite_project import write_satellite_project
 from helpers.shared_data import optional_shared_data
 from helpers.synthetic_rpc import digitalglobe_xml, dimap_xml, gdal_text, gdal_vrt, ikonos_text, json_text, plane_rpc
+from pushbroom.exchange import convert, write_conversion
+from pushbroom.exchange.colmap_binary import read_binary_model
+from pushbroom.exchange.colmap_model import check_model
+from pushbroom.exchange.colmap_project import ColmapReading, block_from_model
+from pushbroom.exchange.colmap_text import read_text_model
+from pushbroom.exchange.conversions import PATB_FILES
+from pushbroom.exchange.opk_text import OpkLayout, read_opk
+from pushbroom.exchange.patb import read_control_points, read_image_coordinates, read_orientations
 from pushbroom.project import read_project
 from pushbroom.project.linescan_writer import write_linescan_project
 from pushbroom.rpc import read_rpc
@@ -196,7 +206,34 @@ def _targets(tmp_path) -> list:
     targets.append(Target("satellite project", satellite, ["project.toml", "satellite_images.csv", "image_points.csv",
                                                            "ground_points.csv", "models/a.json", "models/b.RPB"],
                           read_project, 120, refusal=ProjectFormatError))
+    # the exchange formats (after the others: their seeds stay), from the frame project above
+    for kind, files in (("colmap-text", ["cameras.txt", "images.txt", "points3D.txt", "project_ids.csv"]),
+                        ("colmap-binary", ["cameras.bin", "images.bin", "points3D.bin", "project_ids.csv"])):
+        write_conversion(convert(frame, tmp_path / kind, target_format=kind))
+        targets.append(Target(f"COLMAP {kind}", tmp_path / kind, files, _colmap_block, 80, refusal=ProjectFormatError))
+    write_conversion(convert(frame, tmp_path / "opk" / "cameras.opk"))
+    targets.append(Target("OPK text", tmp_path / "opk" / "cameras.opk", ["cameras.opk"], _opk_file, 60,
+                          refusal=ProjectFormatError))
+    write_conversion(convert(frame, tmp_path / "patb", target_format="patb"))
+    targets.append(Target("PAT-B", tmp_path / "patb", list(PATB_FILES.values()), _patb_files, 90,
+                          refusal=ProjectFormatError))
     return targets
+
+
+def _colmap_block(folder):
+    """What ``pushbroom convert`` does with a COLMAP model: read it, check it, map it onto a frame block."""
+    model = read_binary_model(folder) if (folder / "cameras.bin").exists() else read_text_model(folder)
+    check_model(model)
+    return block_from_model(model, ColmapReading(pixel_size_mm=0.012))
+
+
+def _opk_file(path):
+    return read_opk(path, OpkLayout())
+
+
+def _patb_files(folder):
+    return (read_image_coordinates(folder / PATB_FILES["im"]), read_control_points(folder / PATB_FILES["con"]),
+            read_orientations(folder / PATB_FILES["ori"]))
 
 
 def _satellite_model(path):

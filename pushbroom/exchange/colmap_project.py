@@ -97,7 +97,8 @@ def colmap_pose_from_world(position, m):
 
 
 def _check_quaternions(images: ColmapImages) -> None:
-    norm = np.linalg.norm(images.quaternion_wxyz, axis=1)
+    with np.errstate(over="ignore", invalid="ignore"):
+        norm = np.linalg.norm(images.quaternion_wxyz, axis=1)
     bad = np.flatnonzero(~(np.abs(norm - 1.0) < 1e-6))
     if bad.size:
         i = bad[0]

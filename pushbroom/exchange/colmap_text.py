@@ -19,8 +19,7 @@ import numpy as np
 
 from frame.errors import ProjectFormatError
 
-from .colmap_model import (CAMERA_MODEL_IDS, INVALID_POINT3D_ID, ColmapCameras, ColmapImages, ColmapModel,
-                           ColmapPoints, RecordSource)
+from .colmap_model import CAMERA_MODEL_IDS, ColmapCameras, ColmapImages, ColmapModel, ColmapPoints, RecordSource
 
 __all__ = ["read_text_model", "text_model_files", "TEXT_FILES"]
 
@@ -63,9 +62,12 @@ def _data_lines(lines: list):
 
 def _integer(token: str, path: Path, line: int, column: str, low: int, high: int) -> int:
     try:
-        value = int(token)
+        value = int(token) if token.isascii() and "_" not in token else None  # int() reads 1_0, full-width digits
     except ValueError:
-        raise ProjectFormatError(f"expected an integer, found {token!r}", path=path, line=line, column=column) from None
+        value = None
+    if value is None:
+        raise ProjectFormatError(f"expected an integer (ASCII digits), found {token!r}", path=path, line=line,
+                                 column=column)
     if not low <= value <= high:
         raise ProjectFormatError(f"expected an integer in {low} .. {high}, found {value}", path=path, line=line,
                                  column=column)
@@ -74,9 +76,12 @@ def _integer(token: str, path: Path, line: int, column: str, low: int, high: int
 
 def _float(token: str, path: Path, line: int, column: str) -> float:
     try:
-        value = float(token)
+        value = float(token) if token.isascii() and "_" not in token else None  # float() reads 1_0, full-width digits
     except ValueError:
-        raise ProjectFormatError(f"expected a number, found {token!r}", path=path, line=line, column=column) from None
+        value = None
+    if value is None:
+        raise ProjectFormatError(f"expected a number (ASCII digits), found {token!r}", path=path, line=line,
+                                 column=column)
     if not np.isfinite(value):
         raise ProjectFormatError(f"expected a finite number, found {token!r}", path=path, line=line, column=column)
     return value
@@ -84,6 +89,8 @@ def _float(token: str, path: Path, line: int, column: str) -> float:
 
 def _bulk_numbers(text: str):
     """All blank-separated numbers of ``text`` as float64, or None when a field is not a number."""
+    if not text.isascii():
+        return None  # the slow path names the field (numbers are ASCII)
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # numpy < 2 warns (and stops) where numpy 2 raises
         try:

@@ -101,9 +101,12 @@ def _split(line: str, delimiter: str) -> list:
 
 def _number(text: str, path: Path, line: int, column: str) -> float:
     try:
-        value = float(text)
+        value = float(text) if text.isascii() and "_" not in text else None  # float() reads 1_0, full-width digits
     except ValueError:
-        raise ProjectFormatError(f"expected a number, found {text!r}", path=path, line=line, column=column) from None
+        value = None
+    if value is None:
+        raise ProjectFormatError(f"expected a number (ASCII digits), found {text!r}", path=path, line=line,
+                                 column=column)
     if not np.isfinite(value):
         raise ProjectFormatError(f"expected a finite number, found {text!r}", path=path, line=line, column=column)
     return value
@@ -192,7 +195,7 @@ def _is_number(fields: list, index: int) -> bool:
         float(fields[index])
     except (IndexError, ValueError):
         return False
-    return True
+    return fields[index].isascii()
 
 
 def opk_text(ids, cameras, position, opk_rad, sigma, layout: OpkLayout, crs: str | None = None) -> str:

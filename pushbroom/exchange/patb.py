@@ -58,9 +58,12 @@ def _lines(path: Path, what: str) -> list:
 
 def _float(token: str, path: Path, line: int, column: str) -> float:
     try:
-        value = float(token)
+        value = float(token) if token.isascii() and "_" not in token else None  # float() reads 1_0, full-width digits
     except ValueError:
-        raise ProjectFormatError(f"expected a number, found {token!r}", path=path, line=line, column=column) from None
+        value = None
+    if value is None:
+        raise ProjectFormatError(f"expected a number (ASCII digits), found {token!r}", path=path, line=line,
+                                 column=column)
     if not np.isfinite(value):
         raise ProjectFormatError(f"expected a finite number, found {token!r}", path=path, line=line, column=column)
     return value
@@ -68,8 +71,9 @@ def _float(token: str, path: Path, line: int, column: str) -> float:
 
 def _columns_as_floats(tokens: np.ndarray, numbers: np.ndarray, path: Path, names: tuple) -> np.ndarray:
     """Columns of text (n, k) as floats in one call; on failure the first bad field is named."""
-    try:
-        values = tokens.astype(float)
+    try:  # numpy, like float(), reads full-width digits: only ASCII goes the fast way
+        text = tokens.ravel().tolist()
+        values = tokens.astype(float) if all(map(str.isascii, text)) and not any("_" in t for t in text) else None
     except ValueError:
         values = None
     if values is None or not np.all(np.isfinite(values)):
