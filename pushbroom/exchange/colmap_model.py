@@ -27,7 +27,7 @@ import numpy as np
 from frame.errors import ProjectFormatError
 
 __all__ = ["CAMERA_MODELS", "CAMERA_MODEL_IDS", "RecordSource", "ColmapCameras", "ColmapImages", "ColmapPoints",
-           "ColmapModel", "check_model", "INVALID_POINT3D_ID"]
+           "ColmapModel", "check_model", "points2d_error", "INVALID_POINT3D_ID"]
 
 #: The perspective camera models of the format that this package maps exactly (name -> (model id,
 #: parameter names in file order)); docs/exchange-formats.md.  Other models are refused by name.
@@ -224,12 +224,13 @@ def check_model(model: ColmapModel) -> None:
     if missing.size:
         k = missing[0]
         i = int(images.point2d_image[k])
-        raise _points2d_error(images, i, f"expected a POINT3D_ID of {points.source.path.name} or -1, found "
+        raise points2d_error(images, i, f"expected a POINT3D_ID of {points.source.path.name} or -1, found "
                                          f"{images.point3d_ids[k]} (2D point {int(images.point2d_index[k])})")
     _check_tracks(images, points, referenced)
 
 
-def _points2d_error(images: ColmapImages, image: int, message: str) -> ProjectFormatError:
+def points2d_error(images: ColmapImages, image: int, message: str) -> ProjectFormatError:
+    """A refusal of a POINTS2D list: its line in images.txt, or the image record of images.bin."""
     if images.points2d_lines is not None:
         return ProjectFormatError(message, path=images.source.path, line=int(images.points2d_lines[image]),
                                   column="POINTS2D")
@@ -274,5 +275,5 @@ def _check_tracks(images: ColmapImages, points: ColmapPoints, referenced: np.nda
     if orphan.size:
         k = orphan[0]
         i = int(images.point2d_image[k])
-        raise _points2d_error(images, i, f"2D point {int(images.point2d_index[k])} refers to point "
+        raise points2d_error(images, i, f"2D point {int(images.point2d_index[k])} refers to point "
                                          f"{images.point3d_ids[k]}, whose track does not hold it")

@@ -40,12 +40,12 @@ import numpy as np
 from frame.block import (AdjustmentSettings, FrameBlock, FrameCameraSpec, GroundPointTable, ImageObservationTable,
                          ImageTable)
 from frame.components import positions_of
-from frame.errors import InputError, ProjectFormatError
+from frame.errors import InputError
 from frame.rotation import opk_from_rotation, quaternion_from_rotation, rotation_from_quaternion, rotation_matrix
 from frame.self_calibration import model_for
 
 from .colmap_model import (CAMERA_MODELS, INVALID_POINT3D_ID, ColmapCameras, ColmapImages, ColmapModel, ColmapPoints,
-                           RecordSource)
+                           RecordSource, points2d_error)
 
 __all__ = ["FLIP", "IDS_FILE", "ColmapReading", "block_from_model", "model_from_block", "ids_table",
            "world_from_colmap_pose", "colmap_pose_from_world", "camera_spec", "colmap_camera"]
@@ -312,13 +312,10 @@ def _check_inside(images: ColmapImages, cameras: ColmapCameras, rows: np.ndarray
     if outside.size:
         k = outside[0]
         i = int(image_of[k])
-        message = (f"expected the 2D points of image {str(images.names[i])!r} inside its {size[k][0]} x {size[k][1]} "
-                   f"camera, found X = {images.xy[rows[k]][0]!r}, Y = {images.xy[rows[k]][1]!r} (2D point "
-                   f"{int(images.point2d_index[rows[k]])}, POINT3D_ID {int(images.point3d_ids[rows[k]])})")
-        if images.points2d_lines is not None:
-            raise ProjectFormatError(message, path=images.source.path, line=int(images.points2d_lines[i]),
-                                     column="POINTS2D")
-        raise images.source.error(message, i, "POINTS2D")
+        raise points2d_error(images, i, f"expected the 2D points of image {str(images.names[i])!r} inside its "
+                                        f"{size[k][0]} x {size[k][1]} camera, found X = {images.xy[rows[k]][0]!r}, "
+                                        f"Y = {images.xy[rows[k]][1]!r} (2D point {int(images.point2d_index[rows[k]])}, "
+                                        f"POINT3D_ID {int(images.point3d_ids[rows[k]])})")
 
 
 def _check_single_observations(images: ColmapImages, image_of: np.ndarray, point3d: np.ndarray, rows: np.ndarray):
@@ -329,13 +326,11 @@ def _check_single_observations(images: ColmapImages, image_of: np.ndarray, point
     if repeated.size:
         k = order[repeated[0] + 1]
         i = int(image_of[k])
-        message = (f"expected each 3D point once per image, found POINT3D_ID {int(point3d[k])} twice in image "
-                   f"{str(images.names[i])!r} (2D points {int(images.point2d_index[rows[order[repeated[0]]]])} and "
-                   f"{int(images.point2d_index[rows[k]])}): the project measures a point once per image")
-        if images.points2d_lines is not None:
-            raise ProjectFormatError(message, path=images.source.path, line=int(images.points2d_lines[i]),
-                                     column="POINTS2D")
-        raise images.source.error(message, i, "POINTS2D")
+        raise points2d_error(images, i, f"expected each 3D point once per image, found POINT3D_ID {int(point3d[k])} "
+                                        f"twice in image {str(images.names[i])!r} (2D points "
+                                        f"{int(images.point2d_index[rows[order[repeated[0]]]])} and "
+                                        f"{int(images.point2d_index[rows[k]])}): the project measures a point once "
+                                        "per image")
 
 
 # --------------------------------------------------------------------------------------------- block -> model

@@ -20,6 +20,7 @@ import numpy as np
 from frame.errors import ProjectFormatError
 
 from .colmap_model import CAMERA_MODEL_IDS, ColmapCameras, ColmapImages, ColmapModel, ColmapPoints, RecordSource
+from .text_fields import integer, number, text_lines
 
 __all__ = ["read_text_model", "text_model_files", "TEXT_FILES"]
 
@@ -31,22 +32,7 @@ _ID_LIMIT = 2 ** 53
 
 
 def _lines(path: Path) -> list:
-    """The file's lines (without their ends), UTF-8."""
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise ProjectFormatError("expected this file of a COLMAP text model, found none", path=path) from None
-    except IsADirectoryError:
-        raise ProjectFormatError("expected a file, found a directory", path=path) from None
-    try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise ProjectFormatError(f"expected UTF-8 text, found the byte 0x{data[exc.start]:02x}", path=path,
-                                 line=data.count(b"\n", 0, exc.start) + 1) from None
-    lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
-    if lines and lines[-1] == "":
-        lines.pop()
-    return lines
+    return text_lines(path, "expected this file of a COLMAP text model, found none")
 
 
 def _is_skipped(line: str) -> bool:
@@ -58,33 +44,6 @@ def _data_lines(lines: list):
     """(1-based line numbers, lines) of the records: no comments, no blank lines."""
     numbers = [i + 1 for i, line in enumerate(lines) if not _is_skipped(line)]
     return np.array(numbers, dtype=np.int64), [lines[n - 1] for n in numbers]
-
-
-def _integer(token: str, path: Path, line: int, column: str, low: int, high: int) -> int:
-    try:
-        value = int(token) if token.isascii() and "_" not in token else None  # int() reads 1_0, full-width digits
-    except ValueError:
-        value = None
-    if value is None:
-        raise ProjectFormatError(f"expected an integer (ASCII digits), found {token!r}", path=path, line=line,
-                                 column=column)
-    if not low <= value <= high:
-        raise ProjectFormatError(f"expected an integer in {low} .. {high}, found {value}", path=path, line=line,
-                                 column=column)
-    return value
-
-
-def _float(token: str, path: Path, line: int, column: str) -> float:
-    try:
-        value = float(token) if token.isascii() and "_" not in token else None  # float() reads 1_0, full-width digits
-    except ValueError:
-        value = None
-    if value is None:
-        raise ProjectFormatError(f"expected a number (ASCII digits), found {token!r}", path=path, line=line,
-                                 column=column)
-    if not np.isfinite(value):
-        raise ProjectFormatError(f"expected a finite number, found {token!r}", path=path, line=line, column=column)
-    return value
 
 
 def _bulk_numbers(text: str):
@@ -106,24 +65,24 @@ def read_cameras_text(path: Path) -> ColmapCameras:
     """``cameras.txt``: ``CAMERA_ID MODEL WIDTH HEIGHT PARAMS[]`` per line."""
     numbers, lines = _data_lines(_lines(path))
     ids, models, width, height, params = [], [], [], [], []
-    for number, line in zip(numbers, lines):  # one line per camera: a handful
+    for line_number, line in zip(numbers, lines):  # one line per camera: a handful
         fields = line.split()
         if len(fields) < 4:
             raise ProjectFormatError(f"expected CAMERA_ID MODEL WIDTH HEIGHT PARAMS[], found {len(fields)} fields",
-                                     path=path, line=int(number))
-        ids.append(_integer(fields[0], path, number, "CAMERA_ID", 0, _UINT32_MAX))
+                                     path=path, line=int(line_number))
+        ids.append(integer(fields[0], path, line_number, "CAMERA_ID", 0, _UINT32_MAX))
         model = fields[1]
         if model not in _PARAMETER_COUNTS:
             raise ProjectFormatError(f"expected a camera model of the format ({', '.join(_PARAMETER_COUNTS)}), "
-                                     f"found {model!r}", path=path, line=int(number), column="MODEL")
+                                     f"found {model!r}", path=path, line=int(line_number), column="MODEL")
         models.append(model)
-        width.append(_integer(fields[2], path, number, "WIDTH", 1, 10 ** 6))
-        height.append(_integer(fields[3], path, number, "HEIGHT", 1, 10 ** 6))
+        width.append(integer(fields[2], path, line_number, "WIDTH", 1, 10 ** 6))
+        height.append(integer(fields[3], path, line_number, "HEIGHT", 1, 10 ** 6))
         count = _PARAMETER_COUNTS[model]
         if len(fields) - 4 != count:
             raise ProjectFormatError(f"expected {count} PARAMS for the model {model}, found {len(fields) - 4}",
-                                     path=path, line=int(number), column="PARAMS")
-        params.append(np.array([_float(t, path, number, "PARAMS") for t in fields[4:]]))
+                                     path=path, line=int(line_number), column="PARAMS")
+        params.append(np.array([number(t, path, line_number, "PARAMS") for t in fields[4:]]))
     return ColmapCameras(np.array(ids, dtype=np.int64), np.array(models, dtype=str), np.array(width, dtype=np.int64),
                          np.array(height, dtype=np.int64), params, RecordSource(path, lines=numbers))
 
@@ -151,15 +110,15 @@ def read_images_text(path: Path) -> ColmapImages:
     counts = np.zeros(n, dtype=np.int64)
     xy_parts, id_parts = [], []
     for i, (h, p) in enumerate(zip(headers, point_lines)):  # per image; each POINTS2D list in one call
-        number = h + 1
+        line_number = h + 1
         fields = lines[h].split()
         if len(fields) != len(_IMAGE_FIELDS):
             extra = " (an image NAME cannot hold blanks)" if len(fields) > len(_IMAGE_FIELDS) else ""
             raise ProjectFormatError(f"expected the {len(_IMAGE_FIELDS)} fields {' '.join(_IMAGE_FIELDS)}, found "
-                                     f"{len(fields)}{extra}", path=path, line=number)
-        ids[i] = _integer(fields[0], path, number, "IMAGE_ID", 0, _UINT32_MAX)
-        pose[i] = [_float(t, path, number, c) for t, c in zip(fields[1:8], _IMAGE_FIELDS[1:8])]
-        camera_ids[i] = _integer(fields[8], path, number, "CAMERA_ID", 0, _UINT32_MAX)
+                                     f"{len(fields)}{extra}", path=path, line=line_number)
+        ids[i] = integer(fields[0], path, line_number, "IMAGE_ID", 0, _UINT32_MAX)
+        pose[i] = [number(t, path, line_number, c) for t, c in zip(fields[1:8], _IMAGE_FIELDS[1:8])]
+        camera_ids[i] = integer(fields[8], path, line_number, "CAMERA_ID", 0, _UINT32_MAX)
         names.append(fields[9])
         xy, point_ids = _points2d(lines[p] if p < len(lines) else "", path, p + 1)
         counts[i] = len(xy)
@@ -173,26 +132,26 @@ def read_images_text(path: Path) -> ColmapImages:
                         points2d_lines=np.array(point_lines, dtype=np.int64) + 1)
 
 
-def _points2d(line: str, path: Path, number: int):
+def _points2d(line: str, path: Path, line_number: int):
     """One POINTS2D list: (xy (m, 2), POINT3D_IDs (m,))."""
     fields = line.split()
     if len(fields) % 3:
         raise ProjectFormatError(f"expected the POINTS2D list as X Y POINT3D_ID triples, found {len(fields)} fields "
-                                 "(not a multiple of 3)", path=path, line=number, column="POINTS2D")
+                                 "(not a multiple of 3)", path=path, line=line_number, column="POINTS2D")
     values = _bulk_numbers(line) if fields else np.zeros(0)
     if values is None or len(values) != len(fields) or not np.all(np.isfinite(values)):
         for k, token in enumerate(fields):
             column = ("X", "Y", "POINT3D_ID")[k % 3]
             if column == "POINT3D_ID":
-                _integer(token, path, number, column, -1, _ID_LIMIT - 1)
+                integer(token, path, line_number, column, -1, _ID_LIMIT - 1)
             else:
-                _float(token, path, number, column)
+                number(token, path, line_number, column)
     triples = values.reshape(-1, 3)
     point_ids = triples[:, 2]
     bad = np.flatnonzero((point_ids != np.floor(point_ids)) | (point_ids < -1) | (point_ids >= _ID_LIMIT))
     if bad.size:
         raise ProjectFormatError(f"expected a POINT3D_ID (an integer, -1 for none), found {fields[3 * bad[0] + 2]!r} "
-                                 f"(2D point {bad[0]})", path=path, line=number, column="POINTS2D")
+                                 f"(2D point {bad[0]})", path=path, line=line_number, column="POINTS2D")
     return triples[:, :2].copy(), point_ids.astype(np.int64)
 
 
@@ -250,10 +209,10 @@ def _check_head(path: Path, numbers: np.ndarray, head: np.ndarray) -> None:
 
 def _locate_bad_field(path: Path, numbers: np.ndarray, lines: list):
     """Raise for the first field of points3D.txt that is not a number (the slow path of a failed bulk read)."""
-    for number, line in zip(numbers, lines):
+    for line_number, line in zip(numbers, lines):
         for k, token in enumerate(line.split()):
             column = _POINT_FIELDS[k] if k < 8 else "TRACK"
-            _float(token, path, int(number), column)
+            number(token, path, int(line_number), column)
     raise ProjectFormatError("expected numbers, found text that could not be read as numbers", path=path)
 
 

@@ -28,6 +28,8 @@ import numpy as np
 
 from frame.errors import InputError, ProjectFormatError
 
+from .text_fields import is_plain_number, number, text_lines
+
 __all__ = ["OpkLayout", "OpkFile", "read_opk", "opk_text", "COLUMN_NAMES", "DELIMITERS", "ANGLE_UNITS"]
 
 #: Column names of a layout; ``skip`` ignores a field.
@@ -99,19 +101,6 @@ def _split(line: str, delimiter: str) -> list:
     return [f.strip() for f in line.split(separator)]
 
 
-def _number(text: str, path: Path, line: int, column: str) -> float:
-    try:
-        value = float(text) if text.isascii() and "_" not in text else None  # float() reads 1_0, full-width digits
-    except ValueError:
-        value = None
-    if value is None:
-        raise ProjectFormatError(f"expected a number (ASCII digits), found {text!r}", path=path, line=line,
-                                 column=column)
-    if not np.isfinite(value):
-        raise ProjectFormatError(f"expected a finite number, found {text!r}", path=path, line=line, column=column)
-    return value
-
-
 def read_opk(path, layout: OpkLayout, *, gnss_sigma_m: float | None = None,
              imu_sigma_deg: float | None = None) -> OpkFile:
     """Read an omega-phi-kappa file (module docstring); one line per image.
@@ -122,15 +111,7 @@ def read_opk(path, layout: OpkLayout, *, gnss_sigma_m: float | None = None,
     from ..project.schema import ANGLE_DEG, COORDINATE_M, sigma_range
 
     path = Path(path)
-    try:
-        text = path.read_bytes().decode("utf-8-sig")
-    except FileNotFoundError:
-        raise ProjectFormatError("expected an omega-phi-kappa text file, found none", path=path) from None
-    except IsADirectoryError:
-        raise ProjectFormatError("expected a file, found a directory", path=path) from None
-    except UnicodeDecodeError as exc:
-        raise ProjectFormatError(f"expected UTF-8 text, found undecodable bytes at byte {exc.start}", path=path) from None
-    lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+    lines = text_lines(path, "expected an omega-phi-kappa text file, found none")
     crs, rows, numbers = None, [], []
     header_seen = False
     x_field = layout.columns.index("x")
@@ -163,7 +144,7 @@ def read_opk(path, layout: OpkLayout, *, gnss_sigma_m: float | None = None,
             if sigma and cell == "":
                 out[r] = np.nan
                 continue
-            value = _number(cell, path, line, name)
+            value = number(cell, path, line, name)
             degrees = value * unit * 180.0 / np.pi if angle else value
             if not range_.accepts(np.array([degrees]))[0]:
                 raise ProjectFormatError(f"expected {range_.expected()}, found {cell!r}", path=path, line=line,
@@ -191,11 +172,7 @@ def read_opk(path, layout: OpkLayout, *, gnss_sigma_m: float | None = None,
 
 
 def _is_number(fields: list, index: int) -> bool:
-    try:
-        float(fields[index])
-    except (IndexError, ValueError):
-        return False
-    return fields[index].isascii()
+    return index < len(fields) and is_plain_number(fields[index])
 
 
 def opk_text(ids, cameras, position, opk_rad, sigma, layout: OpkLayout, crs: str | None = None) -> str:

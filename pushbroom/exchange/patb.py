@@ -34,6 +34,8 @@ import numpy as np
 from frame.errors import InputError, ProjectFormatError
 from frame.rotation import opk_from_rotation, rotation_matrix
 
+from .text_fields import is_plain_number, number, text_lines
+
 __all__ = ["PatbPhotos", "read_image_coordinates", "image_coordinates_text", "read_control_points",
            "control_points_text", "read_orientations", "orientations_text", "MATRIX_CONVENTIONS", "END"]
 
@@ -44,42 +46,19 @@ _ORTHONORMAL = 1e-6
 
 
 def _lines(path: Path, what: str) -> list:
-    try:
-        text = path.read_bytes().decode("utf-8-sig")
-    except FileNotFoundError:
-        raise ProjectFormatError(f"expected a PAT-B {what} file, found none", path=path) from None
-    except IsADirectoryError:
-        raise ProjectFormatError("expected a file, found a directory", path=path) from None
-    except UnicodeDecodeError as exc:
-        raise ProjectFormatError(f"expected text, found undecodable bytes at byte {exc.start}", path=path) from None
-    lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
-    return lines[:-1] if lines and lines[-1] == "" else lines
-
-
-def _float(token: str, path: Path, line: int, column: str) -> float:
-    try:
-        value = float(token) if token.isascii() and "_" not in token else None  # float() reads 1_0, full-width digits
-    except ValueError:
-        value = None
-    if value is None:
-        raise ProjectFormatError(f"expected a number (ASCII digits), found {token!r}", path=path, line=line,
-                                 column=column)
-    if not np.isfinite(value):
-        raise ProjectFormatError(f"expected a finite number, found {token!r}", path=path, line=line, column=column)
-    return value
+    return text_lines(path, f"expected a PAT-B {what} file, found none")
 
 
 def _columns_as_floats(tokens: np.ndarray, numbers: np.ndarray, path: Path, names: tuple) -> np.ndarray:
     """Columns of text (n, k) as floats in one call; on failure the first bad field is named."""
-    try:  # numpy, like float(), reads full-width digits: only ASCII goes the fast way
-        text = tokens.ravel().tolist()
-        values = tokens.astype(float) if all(map(str.isascii, text)) and not any("_" in t for t in text) else None
+    try:  # numpy, like float(), reads 1_0 and full-width digits: only plain numbers go the fast way
+        values = tokens.astype(float) if all(map(is_plain_number, tokens.ravel().tolist())) else None
     except ValueError:
         values = None
     if values is None or not np.all(np.isfinite(values)):
         for r in range(len(tokens)):
             for c, name in enumerate(names):
-                _float(str(tokens[r, c]), path, int(numbers[r]), name)
+                number(str(tokens[r, c]), path, int(numbers[r]), name)
     return values
 
 
@@ -135,7 +114,7 @@ def read_image_coordinates(path) -> PatbPhotos:
     headers = np.array(photo_header, dtype=np.int64)
     rows = np.array(point_rows, dtype=np.int64)
     ids = np.array([split[h][0] for h in headers], dtype=str)
-    constant = np.array([_float(split[h][1], path, h + 1, "c") if len(split[h]) > 1 else np.nan for h in headers])
+    constant = np.array([number(split[h][1], path, h + 1, "c") if len(split[h]) > 1 else np.nan for h in headers])
     photo = np.searchsorted(headers, rows) - 1
     tokens = np.array([split[r][:3] for r in rows], dtype=str).reshape(-1, 3)
     xy = _columns_as_floats(tokens[:, 1:], rows + 1, path, ("x", "y"))
@@ -194,7 +173,7 @@ def read_control_points(path):
             raise ProjectFormatError(f"expected a control point record 'point X Y Z', found {len(fields)} field(s)",
                                      path=path, line=k + 1)
         ids.append(fields[0])
-        xyz.append([_float(t, path, k + 1, c) for t, c in zip(fields[1:4], "XYZ")])
+        xyz.append([number(t, path, k + 1, c) for t, c in zip(fields[1:4], "XYZ")])
         numbers.append(k + 1)
     seen = {}
     for point, line in zip(ids, numbers):
@@ -249,7 +228,7 @@ def read_orientations(path, matrix: str = "object_from_image"):
             if len(fields) != count:
                 raise ProjectFormatError(f"expected {count} fields ({' '.join(labels)}), found {len(fields)}",
                                          path=path, line=k + 1)
-            values += [_float(t, path, k + 1, c) for t, c in zip(fields, labels) if c != "photo"]
+            values += [number(t, path, k + 1, c) for t, c in zip(fields, labels) if c != "photo"]
         ids.append(group[0][1][0])
         centre.append(values[:3])
         a.append(values[3:])
