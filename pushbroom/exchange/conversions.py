@@ -189,6 +189,7 @@ def write_conversion(conversion: Conversion, overwrite: bool = False) -> list:
 def _colmap_to_project(source: Path, target: Path, kind: str, options: ConvertOptions) -> Conversion:
     from ..project.frame_writer import frame_project_files
 
+    _check_free(options.free)
     model = read_binary_model(source) if kind == "colmap-binary" else read_text_model(source)
     check_model(model)
     notes = []
@@ -206,6 +207,18 @@ def _colmap_to_project(source: Path, target: Path, kind: str, options: ConvertOp
     files = frame_project_files(block, "Frame block converted from a COLMAP sparse model by pushbroom convert "
                                        "(docs/exchange-formats.md)")
     return Conversion(target, files, notes)
+
+
+def _check_free(names) -> None:
+    """``--free``: the interior parameters a COLMAP camera can have (the frame camera's and radial_tangential's)."""
+    from frame.self_calibration import model_for
+
+    from ..project.schema import FRAME_FREE
+
+    allowed = FRAME_FREE + ("self_calibration",) + model_for("radial_tangential").parameter_names
+    unknown = [n for n in names if n not in allowed]
+    if unknown:
+        raise InputError(f"--free: expected names of {', '.join(allowed)}, found {unknown[0]!r}")
 
 
 def _ground_points(path) -> GroundPointTable:
@@ -320,8 +333,10 @@ def _opk_to_project(source: Path, target: Path, kind: str, options: ConvertOptio
         validate_crs(crs_value)
         files["project.toml"] = _new_project_toml(cameras, crs_value, options.name or target.resolve().name)
         notes.append(f"project.toml written with crs = {crs_value!r}")
-    elif crs is None and opk.crs is not None:
-        notes.append(f"the file names {opk.crs}: the project's crs")
+    elif crs is None:
+        notes.append(f"{target / 'project.toml'} does not exist: images.csv refers to camera "
+                     f"{', '.join(sorted(set(camera_ids.tolist())))!r}, which the project's [[cameras]] must define"
+                     + (f"; the file names {opk.crs}, the project's crs" if opk.crs else ""))
     return Conversion(target, files, notes)
 
 

@@ -114,7 +114,14 @@ def read_image_coordinates(path) -> PatbPhotos:
     headers = np.array(photo_header, dtype=np.int64)
     rows = np.array(point_rows, dtype=np.int64)
     ids = np.array([split[h][0] for h in headers], dtype=str)
-    constant = np.array([number(split[h][1], path, h + 1, "c") if len(split[h]) > 1 else np.nan for h in headers])
+    # the camera constant is optional, and some writers put a camera name there instead: not a number, not read
+    constant = np.array([float(split[h][1]) if len(split[h]) > 1 and is_plain_number(split[h][1]) else np.nan
+                         for h in headers])
+    bad = np.flatnonzero(~np.isfinite(constant) & np.array([len(split[h]) > 1 and is_plain_number(split[h][1])
+                                                            for h in headers], dtype=bool))
+    if bad.size:
+        raise ProjectFormatError(f"expected a finite camera constant, found {split[headers[bad[0]]][1]!r}", path=path,
+                                 line=int(headers[bad[0]]) + 1, column="c")
     photo = np.searchsorted(headers, rows) - 1
     tokens = np.array([split[r][:3] for r in rows], dtype=str).reshape(-1, 3)
     xy = _columns_as_floats(tokens[:, 1:], rows + 1, path, ("x", "y"))

@@ -48,6 +48,8 @@ def test_exit_2_and_nothing_written(block, tmp_path, capsys):
     assert not (tmp_path / "back").exists()
     assert {p.name: p.read_bytes() for p in (tmp_path / "model").iterdir() if p.name != "points3D.txt"} == {
         k: v for k, v in before.items() if k != "points3D.txt"}
+    assert main(["convert", str(tmp_path / "model"), str(tmp_path / "back"), "--free", "focal_lenght"]) == 2
+    assert "--free" in capsys.readouterr().err and not (tmp_path / "back").exists()
     assert main(["convert", str(block), str(tmp_path / "x"), "--to-format", "colmap-text", "--adjusted"]) == 2
     assert "pushbroom adjust" in capsys.readouterr().err
 

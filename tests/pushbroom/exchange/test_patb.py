@@ -60,6 +60,13 @@ def test_orientation_of_a_general_rotation_is_the_transpose(tmp_path):
     np.testing.assert_allclose(read_orientations(path)[2], opk, atol=1e-11)
 
 
+def test_a_camera_name_in_the_photo_header_is_not_a_camera_constant(tmp_path):
+    path = tmp_path / "b.im"
+    path.write_text("P1060498 H_8.07_6.0525\n1006 -1.9 1.8\n-99\n")
+    photos = read_image_coordinates(path)
+    assert photos.ids.tolist() == ["P1060498"] and np.isnan(photos.camera_constant_mm[0])
+
+
 @pytest.mark.parametrize("name,text,where", [
     ("a.im", "1\n101 1.0 2.0\n", ("line 2", "-99")),
     ("a.im", "1\n101 1.0\n-99\n", ("line 2", "point x y")),
