@@ -48,7 +48,8 @@ from ..linesensor.trajectories import OrbitCorrections, OrbitTrajectory, velocit
 from ..rpc.correction import corrected_rpc, correction_mask
 from ..rpc.model import RPC
 from ..rpc.residuals import COMPUTATION_FRAME_ROW, RPC_POINT_DATA, rpc_frame_point_kind, rpc_model_rows
-from .residuals import N_ORBIT_CORRECTIONS, SATELLITE_POINT_DATA, detector_coordinates_sx, satellite_image_point_kind
+from .residuals import (N_ORBIT_CORRECTIONS, SATELLITE_IMAGE_ROW, SATELLITE_POINT_DATA, detector_coordinates_sx,
+                        satellite_fields, satellite_image_point_kind)
 
 __all__ = ["satellite_components", "ORBIT_CORRECTIONS", "RPC_GROUP", "SATELLITE_GROUP", "RPC_SET", "SATELLITE_SET", "SatelliteImagesComponent",
            "SatelliteImageResult", "SatelliteResult"]
@@ -58,8 +59,9 @@ ORBIT_CORRECTIONS = {"attitude": tuple(range(3)), "attitude_rate": tuple(range(6
                      "attitude_position": tuple(range(9))}
 RPC_GROUP, SATELLITE_GROUP = "rpc_image_points", "satellite_image_points"
 RPC_SET, SATELLITE_SET = "rpc_corrections", "satellite_corrections"
-#: Constant sets of the RPC observations: the RPCs (one row per RPC image) and the computation frame.
-RPC_MODELS, COMPUTATION_FRAME = "rpc_models", "computation_frame"
+#: Constant sets of the observations: the RPCs (one row per RPC image), the rigorous images (one row
+#: per satellite image) and the block's computation frame (one row).
+RPC_MODELS, SATELLITE_IMAGES, COMPUTATION_FRAME = "rpc_models", "satellite_images", "computation_frame"
 RPC_CORRECTION_NAMES = ("a0", "a1", "a2", "b0", "b1", "b2")
 
 #: Change of a refraction displacement (m) or a row scale (relative) at the adjusted points that
@@ -269,6 +271,7 @@ class SatelliteImagesComponent(ImageComponent):
                 constants = self._rpc_constants(problem, nodes)
             else:
                 kind, set_name = satellite_image_point_kind(), SATELLITE_SET
+                constants = self._satellite_constants(problem, nodes)
                 data = self._satellite_data(rows, xyz[rows], np.zeros((len(rows), N_ORBIT_CORRECTIONS)))
             sigma = np.repeat(self.sigma_px_all[kept[rows]][:, None], 2, axis=1)
             problem.add_residual_group(ResidualGroup(
@@ -292,16 +295,39 @@ class SatelliteImagesComponent(ImageComponent):
             f"Y, {len(control.height)} with Z")
 
     # -- data of the observations ---------------------------------------------------------------
+    def _frame_constant(self, problem) -> str:
+        """The block's computation frame as a constant set of ``problem`` (added once)."""
+        if COMPUTATION_FRAME not in problem.constant_sets:
+            problem.add_constant_set(ConstantSet(COMPUTATION_FRAME, COMPUTATION_FRAME_ROW.pack(
+                1, frame_from_ecef=self.rotation.ravel(), frame_origin=self.origin)))
+        return COMPUTATION_FRAME
+
     def _rpc_constants(self, problem, nodes):
         """The RPC images' models (one row per image, by node) and the computation frame as constant
         sets of ``problem``; the constant inputs of the RPC group for observations of ``nodes``."""
         rpc_images = sorted((im for im in self.images if im.kind == "rpc"), key=lambda im: im.node)
         problem.add_constant_set(ConstantSet(RPC_MODELS, rpc_model_rows([im.model for im in rpc_images]),
                                              ids=[im.id for im in rpc_images]))
-        problem.add_constant_set(ConstantSet(COMPUTATION_FRAME, COMPUTATION_FRAME_ROW.pack(
-            1, frame_from_ecef=self.rotation.ravel(), frame_origin=self.origin)))
-        return {"constant_sets": [RPC_MODELS, COMPUTATION_FRAME],
+        return {"constant_sets": [RPC_MODELS, self._frame_constant(problem)],
                 "constant_indices": [nodes, np.zeros(len(nodes), dtype=np.int64)]}
+
+    def _satellite_constants(self, problem, nodes):
+        """The rigorous images' rows (:data:`.residuals.SATELLITE_IMAGE_ROW`, by node) and the computation
+        frame as constant sets; the constant inputs of the satellite group for observations of ``nodes``."""
+        images = sorted((im for im in self.images if im.kind == "satellite"), key=lambda im: im.node)
+        problem.add_constant_set(ConstantSet(SATELLITE_IMAGES, np.vstack([self._image_row(im.model) for im in images]),
+                                             ids=[im.id for im in images]))
+        return {"constant_sets": [SATELLITE_IMAGES, self._frame_constant(problem)],
+                "constant_indices": [nodes, np.zeros(len(nodes), dtype=np.int64)]}
+
+    @staticmethod
+    def _image_row(model) -> np.ndarray:
+        """One rigorous image's constant row: detector basis, mounting, the body's spin, correction switches."""
+        return SATELLITE_IMAGE_ROW.pack(1, detector_basis=model.detector_table.basis.ravel(),
+                                        body_from_camera=model.trajectory.body_from_camera.ravel(),
+                                        omega=model.body.angular_velocity,
+                                        aberration=float(model.corrections.aberration),
+                                        light_time=float(model.corrections.light_time))
 
     def _satellite_data(self, rows, xyz_frame, corrections):
         """Data rows (:data:`.residuals.SATELLITE_POINT_DATA`) of rigorous observations ``rows``.
@@ -313,6 +339,7 @@ class SatelliteImagesComponent(ImageComponent):
         image_k = self.obs_image_all[obs]
         n = len(rows)
         fields = {name: np.zeros((n, where.stop - where.start)) for name, where in SATELLITE_POINT_DATA.slices.items()}
+        image_rows = np.empty((n, SATELLITE_IMAGE_ROW.size))
         ground = self.ecef_of(xyz_frame)
         for k in np.unique(image_k):  # loop over images (few), vectorised inside
             sel = np.flatnonzero(image_k == k)
@@ -320,12 +347,12 @@ class SatelliteImagesComponent(ImageComponent):
             col, row = self.col_row_all[obs[sel]].T
             for name, value in self._pixel_fields(model, col, row).items():
                 fields[name][sel] = value.reshape(len(sel), -1)
+            image_rows[sel] = self._image_row(model)
             fields["refraction_shift"][sel] = self._refraction_shift(model, ground[sel], fields["centre"][sel]
                                                                      + corrections[sel, 6:9])
-        fields["frame_from_ecef"][:] = self.rotation.ravel()
-        fields["frame_origin"][:] = self.origin
         data = SATELLITE_POINT_DATA.pack(n, **fields)
-        data[:, SATELLITE_POINT_DATA.slices["scale"].start + 1] = self._row_scale(obs, data, xyz_frame, corrections)
+        data[:, SATELLITE_POINT_DATA.slices["scale"].start + 1] = self._row_scale(obs, data, image_rows, xyz_frame,
+                                                                                  corrections)
         return data
 
     def _pixel_fields(self, model, col, row):
@@ -345,15 +372,10 @@ class SatelliteImagesComponent(ImageComponent):
         return {
             "observed_ab": ab(col),
             "scale": np.column_stack([ab(col + 0.5)[:, 0] - ab(col - 0.5)[:, 0], np.ones(n)]),
-            "detector_basis": np.broadcast_to(basis.ravel(), (n, 9)),
             "world_from_body": world_from_body,
-            "body_from_camera": np.broadcast_to(trajectory.body_from_camera.ravel(), (n, 9)),
             "centre": centre,
             "dt": (t - trajectory.corrections.reference_time_s)[:, None],
             "velocity": velocity_of(trajectory, t),
-            "omega": np.broadcast_to(model.body.angular_velocity, (n, 3)),
-            "aberration": np.full((n, 1), float(model.corrections.aberration)),
-            "light_time": np.full((n, 1), float(model.corrections.light_time)),
         }
 
     @staticmethod
@@ -362,7 +384,7 @@ class SatelliteImagesComponent(ImageComponent):
             return np.zeros_like(ground)
         return model.with_corrections(light_time=False).ground_shift(ground, centre)
 
-    def _row_scale(self, obs, data, xyz_frame, corrections):
+    def _row_scale(self, obs, data, image_rows, xyz_frame, corrections):
         """-db/drow: how far a point's image moves across the detector (b) in one row, per observation.
 
         b at t +- T/2 (T the line period at the row) by the kind's own formula with the pose of those times.
@@ -379,7 +401,8 @@ class SatelliteImagesComponent(ImageComponent):
                 pose = self._pixel_fields(model, self.col_row_all[obs[sel], 0], model.datation.row(t))
                 for name in ("world_from_body", "centre", "dt", "velocity"):
                     shifted[sel, SATELLITE_POINT_DATA.slices[name]] = pose[name].reshape(len(sel), -1)
-            b.append(_detector_coordinates()(corrections, xyz_frame, shifted)[1][:, 0, 0])
+            frame_row = COMPUTATION_FRAME_ROW.pack(1, frame_from_ecef=self.rotation.ravel(), frame_origin=self.origin)
+            b.append(_detector_coordinates().broadcast(corrections, xyz_frame, shifted, image_rows, frame_row)[1][:, 0, 0])
         return -(b[0] - b[1])
 
     def refresh(self, problem) -> bool:
@@ -470,13 +493,17 @@ _DETECTOR_FUNCTION = []
 
 
 def _detector_coordinates() -> BatchFunction:
-    """(a, b) of :func:`.residuals.detector_coordinates_sx` in bulk: inputs corrections (n, 9), points (n, 3), data."""
+    """(a, b) of :func:`.residuals.detector_coordinates_sx` in bulk: inputs corrections (n, 9), points (n, 3),
+    data (n, ...), image rows (n, ...) and the frame row."""
     if not _DETECTOR_FUNCTION:
         q = ca.SX.sym("q", N_ORBIT_CORRECTIONS)
         p = ca.SX.sym("p", 3)
         d = ca.SX.sym("d", SATELLITE_POINT_DATA.size)
-        a, b = detector_coordinates_sx(q, p, SATELLITE_POINT_DATA.fields(d))
-        _DETECTOR_FUNCTION.append(BatchFunction(ca.Function("satellite_detector_coordinates", [q, p, d], [a, b])))
+        image = ca.SX.sym("image", SATELLITE_IMAGE_ROW.size)
+        frame = ca.SX.sym("frame", COMPUTATION_FRAME_ROW.size)
+        a, b = detector_coordinates_sx(q, p, satellite_fields(d, image, frame))
+        _DETECTOR_FUNCTION.append(BatchFunction(ca.Function("satellite_detector_coordinates", [q, p, d, image, frame],
+                                                            [a, b])))
     return _DETECTOR_FUNCTION[0]
 
 

@@ -15,7 +15,8 @@ R_bc, the body-fixed velocity v.  With X = R_fe^T p + o the point in the body-fi
     w     = E R_bc^T R_v^T R_wb^T u                                   (detector basis E)
     a, b  = w1 / w3, w2 / w3
 
-lt and ab switch light time and aberration (0 or 1), s is the refraction displacement of the
+lt and ab switch light time and aberration (0 or 1) and, with E, R_bc and omega, are constant
+rows of the image (:data:`SATELLITE_IMAGE_ROW`), R_fe and o the block's row; s is the refraction displacement of the
 point (:func:`pushbroom.linesensor.corrections.refraction_displacement_m`, data evaluated at the
 current point: it changes by millimetres per metre of height, :meth:`SatelliteImages.refresh`
 re-evaluates it after a solution).  These are the formulas of the line-sensor model's ground to
@@ -34,6 +35,8 @@ predicted minus the measured column and row, so the sigmas are the image sigmas 
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import casadi as ca
 
 from frame.adjustment.data_layout import DataLayout
@@ -42,8 +45,10 @@ from frame.adjustment.problem import ResidualKind, residual_kind
 from frame.rotation import rotation_from_elements_sx, rotation_from_rotvec_sx
 
 from ..linesensor.corrections import SPEED_OF_LIGHT_M_S, apparent_from_true_sx
+from ..rpc.residuals import COMPUTATION_FRAME_ROW
 
-__all__ = ["SATELLITE_POINT_DATA", "N_ORBIT_CORRECTIONS", "satellite_image_point_kind", "detector_coordinates_sx"]
+__all__ = ["SATELLITE_POINT_DATA", "SATELLITE_IMAGE_ROW", "N_ORBIT_CORRECTIONS", "satellite_fields",
+           "satellite_image_point_kind", "detector_coordinates_sx"]
 
 N_ORBIT_CORRECTIONS = 9
 
@@ -51,23 +56,31 @@ N_ORBIT_CORRECTIONS = 9
 SATELLITE_POINT_DATA = DataLayout([
     ("observed_ab", 2),          # normalised detector coordinates of the measured pixel's line of sight
     ("scale", 2),                # da/dcol (per px) and -db/drow (per row)
-    ("detector_basis", 9),       # E: rows are the detector axes in the camera frame
     ("world_from_body", 9),      # R_wb(t)
-    ("body_from_camera", 9),     # R_bc
     ("centre", 3),               # C0(t), body-fixed, m
     ("dt", 1),                   # t - t_ref, s
     ("velocity", 3),             # v(t), body-fixed, m/s
+    ("refraction_shift", 3),     # s, body-fixed, m
+])
+
+#: What an observation reads of its image, one constant row per rigorous image.
+SATELLITE_IMAGE_ROW = DataLayout([
+    ("detector_basis", 9),       # E: rows are the detector axes in the camera frame
+    ("body_from_camera", 9),     # R_bc
     ("omega", 3),                # the body's spin, rad/s
     ("aberration", 1),           # 1 with velocity aberration, 0 without
     ("light_time", 1),           # 1 with light time, 0 without
-    ("refraction_shift", 3),     # s, body-fixed, m
-    ("frame_from_ecef", 9),      # R_fe of the computation frame
-    ("frame_origin", 3),         # o, body-fixed, m
 ])
 
 
+def satellite_fields(data, image_row, frame_row) -> SimpleNamespace:
+    """The fields of an observation's data, its image's row and the block's computation-frame row."""
+    return SimpleNamespace(**vars(SATELLITE_POINT_DATA.fields(data)), **vars(SATELLITE_IMAGE_ROW.fields(image_row)),
+                           **vars(COMPUTATION_FRAME_ROW.fields(frame_row)))
+
+
 def detector_coordinates_sx(corrections, point_frame, f):
-    """(a, b) of a ground point (module docstring) as SX; ``f`` the fields of :data:`SATELLITE_POINT_DATA`."""
+    """(a, b) of a ground point (module docstring) as SX; ``f`` the fields of :func:`satellite_fields`."""
     x = ca.mtimes(rotation_from_elements_sx(f.frame_from_ecef).T, point_frame) + f.frame_origin
     centre = f.centre + corrections[6:9]
     correction = rotation_from_rotvec_sx(corrections[0:3] + corrections[3:6] * f.dt)
@@ -85,12 +98,15 @@ def detector_coordinates_sx(corrections, point_frame, f):
 
 
 def satellite_image_point_kind() -> ResidualKind:
-    """Kind ``satellite_image_point``: inputs (orbit corrections 9, point 3), data :data:`SATELLITE_POINT_DATA`."""
+    """Kind ``satellite_image_point``: inputs (orbit corrections 9, point 3), data :data:`SATELLITE_POINT_DATA`,
+    constant rows :data:`SATELLITE_IMAGE_ROW` (of the image) and
+    :data:`pushbroom.rpc.residuals.COMPUTATION_FRAME_ROW` (of the block)."""
 
-    def residual(blocks, data):
-        f = SATELLITE_POINT_DATA.fields(data)
+    def residual(blocks, data, constants):
+        f = satellite_fields(data, constants[0], constants[1])
         a, b = detector_coordinates_sx(blocks[0], blocks[1], f)
         return ca.vertcat((a - f.observed_ab[0]) / f.scale[0], (b - f.observed_ab[1]) / f.scale[1])
 
-    return residual_kind(("satellite_image_point",), lambda: ResidualKind(
-        "satellite_image_point", [Euclidean(N_ORBIT_CORRECTIONS), Euclidean(3)], SATELLITE_POINT_DATA.size, residual))
+    return residual_kind(("satellite_image_point", "image_row"), lambda: ResidualKind(
+        "satellite_image_point", [Euclidean(N_ORBIT_CORRECTIONS), Euclidean(3)], SATELLITE_POINT_DATA.size, residual,
+        constants=[SATELLITE_IMAGE_ROW.size, COMPUTATION_FRAME_ROW.size]))

@@ -133,7 +133,8 @@ def test_rigorous_residuals_are_pixels_of_the_line_sensor_model(rigorous_block):
     problem.parameter_sets["points"].values[:] = truth_xyz
     problem.parameter_sets[SATELLITE_SET].values[:] = corrections
     component.refresh(problem)  # the refraction shift at the true points
-    residual, _ = group.kind.evaluate([corrections[group.indices[0]], truth_xyz[group.indices[1]]], group.data)
+    residual, _ = group.kind.evaluate([corrections[group.indices[0]], truth_xyz[group.indices[1]]], group.data,
+                                      constants=constant_rows(problem, group))
     ecef = sim.ground_xyz @ sim.frame.frame_from_ecef + sim.frame.origin_ecef_m
     expected = []
     for image_id, model, truth in zip(sim.image_ids, sim.models, sim.truth):
@@ -152,9 +153,12 @@ def observation_group(sim, correction, name, seed):
     group = assembly.problem.group(name)
     rng = np.random.default_rng(seed)
     points = assembly.problem.parameter_sets["points"].values[group.indices[1]] + rng.normal(0, 3, (len(group.data), 3))
-    constants = [assembly.problem.constant_sets[c].values[index] for c, index in zip(group.constant_sets,
-                                                                                     group.constant_indices)]
-    return group, points, rng, constants
+    return group, points, rng, constant_rows(assembly.problem, group)
+
+
+def constant_rows(problem, group):
+    """The rows of a group's constant sets for every observation."""
+    return [problem.constant_sets[c].values[index] for c, index in zip(group.constant_sets, group.constant_indices)]
 
 
 def test_rigorous_kind_jacobians_match_finite_differences(rigorous_block):
@@ -164,7 +168,7 @@ def test_rigorous_kind_jacobians_match_finite_differences(rigorous_block):
     # Steps large enough that the rounding of the Earth-centred coordinates (1e-9 m of 7e6 m) stays
     # far below the differences: 1e-7 rad, 1e-7 rad/s, 1 mm of position offset, 10 cm of ground.
     steps = [[1e-7] * 3 + [1e-7] * 3 + [1e-3] * 3, [1e-1] * 3]
-    assert_jacobians_match(group.kind, [corrections, points], group.data, steps, rtol=1e-5)
+    assert_jacobians_match(group.kind, [corrections, points], group.data, steps, rtol=1e-5, constants=constants)
 
 
 def test_rpc_kind_is_the_corrected_rpc_of_the_geodetic_point_and_matches_finite_differences(rpc_block):
