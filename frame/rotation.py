@@ -29,6 +29,7 @@ from .errors import InputError
 
 __all__ = [
     "rotation_matrix",
+    "rotation_matrix_sx",
     "opk_from_rotation",
     "rotation_from_elements_sx",
     "rotation_from_rotvec",
@@ -63,20 +64,26 @@ def rotation_matrix(omega, phi, kappa):
     omega, phi, kappa = np.broadcast_arrays(
         np.asarray(omega, dtype=float), np.asarray(phi, dtype=float), np.asarray(kappa, dtype=float)
     )
-    so, co = np.sin(omega), np.cos(omega)
-    sp, cp = np.sin(phi), np.cos(phi)
-    sk, ck = np.sin(kappa), np.cos(kappa)
     m = np.empty(omega.shape + (3, 3))
-    m[..., 0, 0] = cp * ck
-    m[..., 0, 1] = co * sk + so * sp * ck
-    m[..., 0, 2] = so * sk - co * sp * ck
-    m[..., 1, 0] = -cp * sk
-    m[..., 1, 1] = co * ck - so * sp * sk
-    m[..., 1, 2] = so * ck + co * sp * sk
-    m[..., 2, 0] = sp
-    m[..., 2, 1] = -so * cp
-    m[..., 2, 2] = co * cp
+    for i, row in enumerate(_opk_elements(omega, phi, kappa, np.sin, np.cos)):
+        for j, element in enumerate(row):
+            m[..., i, j] = element
     return m
+
+
+def _opk_elements(omega, phi, kappa, sin, cos):
+    """The nine elements of M = M_kappa M_phi M_omega (rows), with ``sin``/``cos`` of numpy or CasADi."""
+    so, co = sin(omega), cos(omega)
+    sp, cp = sin(phi), cos(phi)
+    sk, ck = sin(kappa), cos(kappa)
+    return ((cp * ck, co * sk + so * sp * ck, so * sk - co * sp * ck),
+            (-cp * sk, co * ck - so * sp * sk, so * ck + co * sp * sk),
+            (sp, -so * cp, co * cp))
+
+
+def rotation_matrix_sx(omega, phi, kappa):
+    """:func:`rotation_matrix` as a CasADi SX 3 x 3 matrix of SX angles (the same elements)."""
+    return ca.vertcat(*(ca.horzcat(*row) for row in _opk_elements(omega, phi, kappa, ca.sin, ca.cos)))
 
 
 def opk_from_rotation(m):

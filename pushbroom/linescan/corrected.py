@@ -20,7 +20,7 @@ from frame.adjustment.data_layout import DataLayout
 from frame.adjustment.manifolds import Euclidean
 from frame.adjustment.problem import ParameterSet
 
-from .symbolic import opk_rotation_sx
+from frame.rotation import rotation_matrix_sx
 
 __all__ = ["BORESIGHT_SET", "BASE_POSE", "base_pose_data", "add_boresight_set", "compose_sx"]
 
@@ -56,6 +56,6 @@ def compose_sx(base, position_correction, attitude_correction, boresight):
     """SX (X_c, M) from the base pose data (:data:`BASE_POSE`), corrections (3, 3) and boresight angles (3)."""
     base = BASE_POSE.fields(base)
     base_rotation = ca.reshape(base.rotation, 3, 3).T
-    rotation = opk_rotation_sx(boresight[0], boresight[1], boresight[2]) @ base_rotation @ opk_rotation_sx(
+    rotation = rotation_matrix_sx(boresight[0], boresight[1], boresight[2]) @ base_rotation @ rotation_matrix_sx(
         attitude_correction[0], attitude_correction[1], attitude_correction[2])
     return base.position + position_correction, rotation

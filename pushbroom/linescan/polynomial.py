@@ -22,8 +22,9 @@ from frame.adjustment.data_layout import DataLayout
 from frame.adjustment.manifolds import Euclidean
 from frame.adjustment.problem import ParameterSet, ResidualGroup, ResidualKind, residual_kind
 from frame.errors import InputError
+from frame.rotation import rotation_matrix_sx
 
-from .symbolic import opk_rotation_sx, polynomial_sx
+from .symbolic import polynomial_sx
 from .trajectory import TrajectoryModel
 
 __all__ = ["PolynomialTrajectory"]
@@ -109,7 +110,7 @@ class PolynomialTrajectory(TrajectoryModel):
         d = self.degree
         c, tau = blocks[0], self.pose_data.fields(data).tau[0]
         e = [polynomial_sx(c[i * (d + 1):(i + 1) * (d + 1)], tau, d) for i in range(6)]
-        return ca.vertcat(e[0], e[1], e[2]), opk_rotation_sx(e[3], e[4], e[5])
+        return ca.vertcat(e[0], e[1], e[2]), rotation_matrix_sx(e[3], e[4], e[5])
 
     def strip_parameters(self, strip_index: int):
         """(set name, block indices) that the pose of one strip depends on."""

@@ -1,22 +1,11 @@
-"""CasADi SX forms shared by the trajectory models (same formulas as :mod:`frame.rotation`)."""
+"""CasADi SX forms shared by the trajectory models (the rotation M(omega, phi, kappa) is
+:func:`frame.rotation.rotation_matrix_sx`)."""
 
 from __future__ import annotations
 
 import casadi as ca
 
-__all__ = ["opk_rotation_sx", "polynomial_sx", "pose_vector_sx"]
-
-
-def opk_rotation_sx(omega, phi, kappa):
-    """SX matrix M = M_kappa M_phi M_omega (course chapter; elements as in frame.rotation)."""
-    so, co = ca.sin(omega), ca.cos(omega)
-    sp, cp = ca.sin(phi), ca.cos(phi)
-    sk, ck = ca.sin(kappa), ca.cos(kappa)
-    return ca.vertcat(
-        ca.horzcat(cp * ck, co * sk + so * sp * ck, so * sk - co * sp * ck),
-        ca.horzcat(-cp * sk, co * ck - so * sp * sk, so * ck + co * sp * sk),
-        ca.horzcat(sp, -so * cp, co * cp),
-    )
+__all__ = ["polynomial_sx", "pose_vector_sx"]
 
 
 def polynomial_sx(coefficients, tau, degree: int):

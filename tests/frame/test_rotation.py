@@ -219,3 +219,15 @@ def test_the_symbolic_exponential_differentiates_to_the_cross_product_matrix():
     numeric = np.stack([((rotation_from_rotvec(point + h * e) - rotation_from_rotvec(point - h * e)) / (2 * h)).ravel()
                         for e in np.eye(3)], axis=-1)
     np.testing.assert_allclose(np.asarray(jacobian(point)), numeric, atol=1e-9)
+
+
+def test_the_casadi_form_has_the_same_elements(rng):
+    import casadi as ca
+
+    from frame.rotation import rotation_matrix_sx
+
+    angles = ca.SX.sym("a", 3)
+    function = ca.Function("m", [angles], [rotation_matrix_sx(angles[0], angles[1], angles[2])])
+    for omega, phi, kappa in rng.uniform(-np.pi, np.pi, (20, 3)):
+        np.testing.assert_allclose(np.array(function([omega, phi, kappa])), rotation_matrix(omega, phi, kappa),
+                                   atol=1e-15)
