@@ -116,6 +116,10 @@ class ImageTable:
         for an image without one).  Only the weighted coordinates (sigma > 0) take part: their
         variances must be the squares of ``position_sigma``, and a coordinate that is free or
         fixed must not be correlated with another (0 or nan off the diagonal).
+    strip_ids : ndarray of str, shape (n,), or None
+        The flight line of each image, for per-strip GNSS corrections (:mod:`frame.gnss_imu`).
+    time_s : ndarray, shape (n,), or None
+        The exposure time of each image (s), for the strips' GNSS drift.
     """
 
     ids: np.ndarray
@@ -125,6 +129,8 @@ class ImageTable:
     position_sigma: np.ndarray
     opk_sigma_rad: np.ndarray
     position_covariance: np.ndarray | None = None
+    strip_ids: np.ndarray | None = None
+    time_s: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.ids)
@@ -221,6 +227,9 @@ class FrameBlock:
     object_space: str = "cartesian"
     # pushbroom.satellite.block.SatelliteImages (frame never imports pushbroom: a string annotation)
     satellite: SatelliteImages | None = None  # noqa: F821
+    #: How the GNSS/IMU observations of images.csv were recorded (:class:`frame.gnss_imu.FrameGnssImu`:
+    #: lever arm, strip shift and drift, boresight); None: of the perspective centre and the camera.
+    gnss_imu: object = None
 
     def __post_init__(self):
         if not self.cameras and self.satellite is None:

@@ -47,6 +47,7 @@ from .camera import FrameCamera
 from .components import (DatumAnchors, IntersectionRays, ImageComponent, assemble, check_block_datum, positions_of,
                          prior_covariance, refuse_without_observations, sigma_parts)
 from .errors import InputError, NotSolvableError
+from .gnss_imu import BORESIGHT_SET, GNSS_IMU_DATA, LEVER_ARM_SET, STRIP_SET, gnss_imu_kind, perspective_centre_start
 from .rotation import opk_from_rotation, rotation_from_rotvec
 from .self_calibration.analysis import self_calibration_analysis
 from .systematic_errors import earth_curvature_correction, refraction_correction
@@ -142,6 +143,9 @@ class FrameImages(ImageComponent):
         images = block.images
         self.image_camera = positions_of(self.camera_ids, images.camera_ids, "camera")
         self.obs_image_all = positions_of(images.ids, block.observations.image_ids, "image")
+        gnss = getattr(block, "gnss_imu", None)
+        #: the GNSS/IMU observations as recorded (frame.gnss_imu), or None: of the EO itself
+        self.gnss = gnss if gnss is not None and gnss.in_use else None
 
     def observed_point_ids(self):
         return np.asarray(self.block.observations.point_ids, dtype=str)
@@ -207,7 +211,50 @@ class FrameImages(ImageComponent):
         eo_free = np.hstack([position_free, np.repeat(~attitude_fixed[:, None], 3, axis=1)])
         self.eo_values = PositionRotation.from_opk(images.position, images.opk_rad)
         self.eo_prior = np.hstack([position_prior, attitude_prior])
+        if self.gnss is not None:
+            self._gnss_imu_sets(problem, images, position_free, attitude_fixed)
+            eo_free = np.ones_like(eo_free)  # the observations are of the antenna and the IMU
         problem.add_parameter_set(ParameterSet("eo", PositionRotation(), self.eo_values, eo_free, ids=list(images.ids)))
+
+    def _gnss_imu_sets(self, problem, images, position_free, attitude_fixed):
+        """The lever arm and boresight of every camera and the GNSS shift and drift of every strip
+        (:mod:`frame.gnss_imu`), and the approximate EO from the observations with their a priori values."""
+        gnss = self.gnss
+        if not (np.all(position_free) and not np.any(attitude_fixed)):
+            raise InputError("images.csv: with [gnss_imu] (lever arm, boresight or strip corrections) the positions and "
+                             "angles of images.csv are GNSS/IMU observations of the antenna and the IMU: give their "
+                             "sigmas (or leave them empty), not 0 (a fixed exterior orientation)")
+        centre, rotation = perspective_centre_start(gnss, images.position, images.opk_rad)
+        self.eo_values = PositionRotation.from_opk(centre, np.stack(opk_from_rotation(rotation), axis=1))
+        n_cameras = len(self.cameras)
+        self.gnss_priors = []
+        for name, values, sigma in ((LEVER_ARM_SET, gnss.lever_arm_m, gnss.lever_arm_sigma_m),
+                                    (BORESIGHT_SET, gnss.boresight_rad, gnss.boresight_sigma_rad)):
+            free, prior = sigma_parts(np.tile(sigma, (n_cameras, 1)))
+            problem.add_parameter_set(ParameterSet(name, Euclidean(3), np.tile(values, (n_cameras, 1)), free,
+                                                   ids=self.camera_ids))
+            self.gnss_priors.append((name, np.tile(values, (n_cameras, 1)), prior, self.camera_ids))
+        if gnss.strip_correction == "none":
+            self.strip_ids = ["all"]
+            self.image_strip = np.zeros(len(images), dtype=np.int64)
+            self.image_dt = np.zeros(len(images))
+        else:
+            if images.strip_ids is None:
+                raise InputError(f"images.csv: strip_correction = {gnss.strip_correction!r} needs the column 'strip' "
+                                 "(the flight line of each image)")
+            self.strip_ids, self.image_strip = np.unique(np.asarray(images.strip_ids, dtype=str), return_inverse=True)
+            self.image_dt = np.zeros(len(images))
+            if gnss.strip_correction == "shift_drift":
+                if images.time_s is None or not np.all(np.isfinite(images.time_s)):
+                    raise InputError("images.csv: strip_correction = 'shift_drift' needs the column 'time' (the exposure "
+                                     "time of each image, s) in every row")
+                t = np.asarray(images.time_s, dtype=float)
+                mean = np.bincount(self.image_strip, weights=t) / np.bincount(self.image_strip)
+                self.image_dt = t - mean[self.image_strip]
+        free, prior = sigma_parts(np.tile(gnss.strip_sigma(), (len(self.strip_ids), 1)))
+        problem.add_parameter_set(ParameterSet(STRIP_SET, Euclidean(6), np.zeros((len(self.strip_ids), 6)), free,
+                                               ids=list(self.strip_ids)))
+        self.gnss_priors.append((STRIP_SET, np.zeros((len(self.strip_ids), 6)), prior, list(self.strip_ids)))
 
     def intersection_rays(self):
         return IntersectionRays(
@@ -246,10 +293,18 @@ class FrameImages(ImageComponent):
         observed_eo = np.flatnonzero(np.any(np.isfinite(self.eo_prior), axis=1))
         if len(observed_eo):
             covariance = self.eo_covariance(observed_eo)
+            position = np.asarray(images.position, dtype=float)[observed_eo]
+            opk = np.asarray(images.opk_rad, dtype=float)[observed_eo]
+            if self.gnss is None:
+                kind, sets, indices = pose_prior_kind(), ["eo"], [observed_eo]
+                data = POSE_PRIOR_DATA.pack(len(observed_eo), position=position, opk=opk)
+            else:
+                camera = self.image_camera[observed_eo]
+                kind, sets = gnss_imu_kind(), ["eo", LEVER_ARM_SET, BORESIGHT_SET, STRIP_SET]
+                indices = [observed_eo, camera, camera, self.image_strip[observed_eo]]
+                data = GNSS_IMU_DATA.pack(len(observed_eo), position=position, opk=opk, dt=self.image_dt[observed_eo])
             problem.add_residual_group(ResidualGroup(
-                "eo_observations", pose_prior_kind(), ["eo"], [observed_eo],
-                POSE_PRIOR_DATA.pack(len(observed_eo), position=np.asarray(images.position, dtype=float)[observed_eo],
-                                     opk=np.asarray(images.opk_rad, dtype=float)[observed_eo]),
+                "eo_observations", kind, sets, indices, data,
                 self.eo_prior[observed_eo] if covariance is None else None, covariance=covariance,
                 labels={"image": np.asarray(images.ids, dtype=str)[observed_eo]}))
 
@@ -272,6 +327,13 @@ class FrameImages(ImageComponent):
 
     def add_constraints(self, problem):
         camera_ids = self.camera_ids
+        # Weighted lever arms, boresights and strip corrections as observations.
+        for name, values, prior, ids in (self.gnss_priors if self.gnss is not None else []):
+            rows = np.flatnonzero(np.any(np.isfinite(prior), axis=1))
+            if len(rows):
+                problem.add_residual_group(ResidualGroup(
+                    f"{name}_observations", euclidean_prior_kind(values.shape[1]), [name], [rows], values[rows],
+                    prior[rows], labels={"block": [ids[i] for i in rows]}))
         # Interior orientation as observations (second algorithm).
         observed_cameras = np.flatnonzero(np.any(np.isfinite(self.interior_prior), axis=1))
         if len(observed_cameras):
@@ -289,7 +351,29 @@ class FrameImages(ImageComponent):
                 labels={"camera": [camera_ids[i] for i in observed_ap]}))
 
 
+    def results(self, problem, structure, q, sigma0, linearization):
+        """With GNSS/IMU observations as recorded: the estimated lever arms and boresights (per camera)
+        and strip shifts and drifts (per strip), with posterior sigmas (0 where fixed, nan without
+        covariances); None otherwise (the EO and interior results say everything)."""
+        if self.gnss is None:
+            return None
+        s0 = sigma0 if np.isfinite(sigma0) else 1.0
+        out = {}
+        for name in (LEVER_ARM_SET, BORESIGHT_SET, STRIP_SET):
+            pset = problem.parameter_sets[name]
+            sigma = np.full(pset.values.shape, np.nan)
+            if q is not None and name in structure.set_index:
+                blocks = q.reduced_block(structure.set_index[name], np.arange(len(pset)))
+                sigma = s0 * np.sqrt(np.maximum(np.einsum("nii->ni", blocks), 0.0))
+            out[name] = {"ids": list(pset.ids), "values": pset.values.copy(), "sigma": np.where(pset.free, sigma, 0.0),
+                         "free": pset.free.copy()}
+        out["strip_correction"] = self.gnss.strip_correction
+        return out
+
     def datum_anchors(self, problem):
+        if self.gnss is not None and self.gnss.frees_strip_shifts:
+            # every strip's GNSS positions move together by a free shift: they place no datum
+            return DatumAnchors(np.zeros((0, 2)), np.zeros((0, 2)), 0, "images with GNSS positions")
         return DatumAnchors.of_set(problem, "eo", "eo_observations", "images with GNSS positions")
 
     def check_datum(self, problem, control, own, others):

@@ -101,6 +101,12 @@ def command_simulate(args) -> int:
             gnss_sigma_m=args.gnss_sigma,
             imu_sigma_deg=args.imu_sigma,
             blunders=args.blunders,
+            lever_arm_m=tuple(args.lever_arm),
+            imu_boresight_deg=tuple(args.boresight),
+            gnss_strip_shift_m=args.strip_shift,
+            gnss_strip_drift_m_s=args.strip_drift,
+            gnss_imu_free=tuple(args.free),
+            strip_correction=args.strip_correction,
             seed=args.seed,
         )
         block = simulate_frame_block(spec, Path(args.out))
@@ -161,6 +167,16 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--imu-sigma", type=float, default=0.005, help="IMU attitude noise (deg)")
     f.add_argument("--no-gnss-imu", action="store_true", help="approximate EO only (no EO observations)")
     f.add_argument("--blunders", type=int, default=0, help="image observations to corrupt by 20 px")
+    f.add_argument("--lever-arm", type=float, nargs=3, default=(0.0, 0.0, 0.0), metavar=("X", "Y", "Z"),
+                   help="GNSS antenna in the camera's image system (m); images.csv then holds the antenna ([gnss_imu])")
+    f.add_argument("--boresight", type=float, nargs=3, default=(0.0, 0.0, 0.0), metavar=("OMEGA", "PHI", "KAPPA"),
+                   help="IMU boresight (deg, M = dM M_imu); images.csv then holds the IMU's attitude")
+    f.add_argument("--strip-shift", type=float, default=0.0, metavar="M", help="sigma of each strip's GNSS shift (m)")
+    f.add_argument("--strip-drift", type=float, default=0.0, metavar="M_S", help="sigma of each strip's GNSS drift (m/s)")
+    f.add_argument("--free", nargs="*", default=[], choices=("lever_arm", "boresight"),
+                   help="written free in [gnss_imu] (a priori zero) instead of known at the true values")
+    f.add_argument("--strip-correction", choices=("none", "shift", "shift_drift"), default="none",
+                   help="[gnss_imu] strip_correction written")
     f.add_argument("--seed", type=int, default=1)
     f.set_defaults(func=command_simulate)
     for module_name in COMMAND_MODULES:

@@ -22,6 +22,7 @@ from .parts import ImagePart
 from .schema import (
     CAMERA,
     FRAME_FREE,
+    GNSS_IMU,
     IMAGES,
     PROJECT,
     SELF_CALIBRATION_DEGREE_MAXIMUM,
@@ -48,6 +49,7 @@ class FramePart(ImagePart):
     images: ImageTable
     lines: np.ndarray  # line of each image in images.csv
     file: str = IMAGES.file
+    gnss_imu: object = None  # frame.gnss_imu.FrameGnssImu of [gnss_imu], or None
 
     def observations(self, points, rows: np.ndarray) -> ImageObservationTable:
         """The image points ``rows`` of ``points`` (all of frame images), checked inside their images."""
@@ -63,8 +65,9 @@ class FramePart(ImagePart):
 def read_frame_part(context) -> FramePart:
     """``[[cameras]]`` of ``project.toml`` and ``images.csv`` (a :class:`FramePart`)."""
     cameras = read_cameras(context.config, context.at)
-    images, lines = _read_images(context, cameras)
-    return FramePart(cameras, images, lines)
+    gnss = read_gnss_imu(context.config, context.at)
+    images, lines = _read_images(context, cameras, gnss)
+    return FramePart(cameras, images, lines, gnss_imu=gnss)
 
 
 def read_cameras(config: dict, at: KeyPath) -> dict:
@@ -188,7 +191,7 @@ def _interior_sigma(table: dict, at: KeyPath, model=None) -> np.ndarray:
     return sigma
 
 
-def _read_images(context, cameras: dict):
+def _read_images(context, cameras: dict, gnss):
     """images.csv (an ImageTable, and the line of each image); attitudes as omega,phi,kappa or
     roll,pitch,heading (:mod:`.navigation`)."""
     table = IMAGES.read(context.folder)
@@ -206,9 +209,46 @@ def _read_images(context, cameras: dict):
     sigma = np.column_stack([IMAGES.values(table, f"sigma_{c}") for c in "xyz"]).reshape(-1, 3)
     opk, opk_sigma = read_attitudes(table, IMAGES, angle_names, crs=context.crs, positions=position, ids=ids,
                                     mounting=context.mounting, folder=context.folder)
+    strip_ids = IMAGES.values(table, "strip") if table.has("strip") else None
+    time_s = IMAGES.values(table, "time") if table.has("time") else None
     images = ImageTable(ids=ids, camera_ids=camera_ids, position=position, opk_rad=opk, position_sigma=sigma,
-                        opk_sigma_rad=opk_sigma, position_covariance=covariance_of_rows(table, IMAGES, sigma))
+                        opk_sigma_rad=opk_sigma, position_covariance=covariance_of_rows(table, IMAGES, sigma),
+                        strip_ids=strip_ids, time_s=time_s)
+    if gnss is not None and gnss.strip_correction != "none":
+        if strip_ids is None:
+            raise table.error(f"expected the column 'strip' (the flight line of each image) for strip_correction = "
+                              f"{gnss.strip_correction!r} of [gnss_imu], found none")
+        if gnss.strip_correction == "shift_drift":
+            missing = np.flatnonzero(~np.isfinite(time_s)) if time_s is not None else np.array([0])
+            if missing.size:
+                raise table.error("expected the exposure time of every image for strip_correction = 'shift_drift' of "
+                                  "[gnss_imu]", int(missing[0]) if time_s is not None else None, "time")
     return images, table.line_numbers
+
+
+def read_gnss_imu(config: dict, at: KeyPath):
+    """``[gnss_imu]``: a :class:`frame.gnss_imu.FrameGnssImu` in radians, or None when the table is absent.
+
+    Sigma convention of the file: 0 fixed (the default), > 0 weighted; a name in ``free`` frees
+    the lever arm or the boresight; an absent strip sigma leaves the strips' corrections free.
+    """
+    from frame.gnss_imu import FrameGnssImu
+
+    if "gnss_imu" not in config:
+        return None
+    where = at.key("gnss_imu")
+    values = GNSS_IMU.read(config["gnss_imu"], where)
+    free = set(values["free"])
+    lever_sigma = np.full(3, np.nan) if "lever_arm" in free else np.asarray(values["lever_arm_sigma"], float)
+    bore_sigma = np.full(3, np.nan) if "boresight" in free else np.radians(values["boresight_sigma"])
+
+    def sigma(key):
+        return float(values[key]) if values[key] is not None else float("nan")
+
+    return where.checked(lambda: FrameGnssImu(
+        lever_arm_m=values["lever_arm"], lever_arm_sigma_m=lever_sigma, boresight_rad=np.radians(values["boresight"]),
+        boresight_sigma_rad=bore_sigma, strip_correction=values["strip_correction"],
+        strip_shift_sigma_m=sigma("strip_shift_sigma"), strip_drift_sigma_m_s=sigma("strip_drift_sigma")))
 
 
 def empty_frame_part() -> FramePart:

@@ -38,6 +38,7 @@ from .outputs import (
     summary_text,
     toml_number,
 )
+from .gnss_imu_outputs import gnss_imu_files, gnss_imu_text
 from .satellite_outputs import satellite_files, satellite_text, with_satellite_rows
 from .toml_file import toml_text
 
@@ -160,6 +161,7 @@ def report_text(result, report) -> str:
     out.write(excluded_points_text(result))
     out.write(ground_differences_text(report))
     out.write(satellite_text(result))
+    out.write(gnss_imu_text(result))
     if result.boresight_rad is not None:
         out.write("\n  Boresight misalignment (deg, omega phi kappa)\n")
         for i, sensor_id in enumerate(b.sensor_ids):
@@ -187,4 +189,5 @@ def linescan_result_files(result) -> dict:
         "residuals.csv": residuals_csv(result),
         "cameras.toml": cameras_toml(result),
         **satellite_files(result),
+        **gnss_imu_files(result),
     }

@@ -17,6 +17,7 @@ import numpy as np
 from frame.bundle import BundleResult
 
 from ..geodesy.block_frame import coordinate_format, eo_to_user, points_to_user
+from .gnss_imu_outputs import gnss_imu_files, gnss_imu_report, gnss_imu_text
 from .satellite_outputs import satellite_counts, satellite_files, satellite_report, satellite_text, with_satellite_rows
 from .toml_file import toml_text
 
@@ -58,7 +59,7 @@ def block_report(result, *, images: int, image_observations: int, blunders: list
     ``images`` and ``image_observations`` count the block's own images and active image
     observations (frame images, line images); the satellite images of the result are added here.
     ``blunders``: dicts ``point``, ``image``, ``w``.  Extension keys ``self_calibration``,
-    ``excluded_points`` and ``satellite`` when there is something to say.
+    ``excluded_points``, ``satellite`` and ``gnss_imu`` when there is something to say.
     """
     bundle = result.bundle
     satellite_images, satellite_observations = satellite_counts(result)
@@ -84,6 +85,7 @@ def block_report(result, *, images: int, image_observations: int, blunders: list
         **({"self_calibration": self_calibration_json(result)} if result.self_calibration else {}),
         **({"excluded_points": excluded} if excluded else {}),
         **satellite_report(result),
+        **gnss_imu_report(result),
     }
 
 
@@ -357,6 +359,7 @@ def report_text(result: BundleResult, report: dict) -> str:
     out.write(excluded_points_text(result))
     out.write(ground_differences_text(report))
     out.write(satellite_text(result))
+    out.write(gnss_imu_text(result))
     if b.camera_ids:
         out.write("\n  Interior orientation (mm)\n")
     for i, camera_id in enumerate(b.camera_ids):
@@ -417,4 +420,5 @@ def result_files(result: BundleResult) -> dict:
         "residuals.csv": residuals_csv(result),
         "cameras.toml": cameras_toml(result),
         **satellite_files(result),
+        **gnss_imu_files(result),
     }

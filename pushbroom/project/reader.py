@@ -118,7 +118,7 @@ def read_project(folder):
     block = FrameBlock(name=name, crs=crs, cameras=frame.cameras, images=frame.images, ground_points=ground_points,
                        observations=observations.get(frame.file, points.take(np.zeros(0, dtype=np.int64))),
                        settings=settings, default_image_sigma_px=image_sigma,
-                       object_space=object_space, satellite=satellite_part)
+                       object_space=object_space, satellite=satellite_part, gnss_imu=frame.gnss_imu)
     if block.object_space == "map_projection":
         return block  # map coordinates kept, computed as if Cartesian (with the known corrections)
     return to_computation_frame(block, folder=folder)
@@ -133,7 +133,7 @@ def _linescan_block(context, name, settings, image_sigma, linescan, frame, satel
     if frame is not None:
         empty = GroundPointTable(np.zeros(0, str), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, str))
         frame_block = FrameBlock(name, context.crs, frame.cameras, frame.images, empty, observations[frame.file],
-                                 settings, image_sigma)
+                                 settings, image_sigma, gnss_imu=frame.gnss_imu)
     block = LinescanBlock(name=name, crs=context.crs, sensors=linescan.sensors, strips=linescan.strips,
                           images=linescan.images, ground_points=ground_points, observations=observations[linescan.file],
                           trajectory=linescan.trajectory, settings=settings, default_image_sigma_px=image_sigma,

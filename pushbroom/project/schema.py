@@ -59,7 +59,7 @@ __all__ = [
     "SELF_CALIBRATION_DEGREE_MAXIMUM", "coordinate_cells",
     # project.toml
     "FORMAT_VERSION", "PROJECT", "DEFAULTS", "ADJUSTMENT", "NAVIGATION", "CAMERA", "SENSOR_TYPES", "SENSOR_KIND",
-    "LINESCAN_SENSOR", "LINE", "TRAJECTORY", "RPC_SENSOR", "SATELLITE_SENSOR", "RPC_CORRECTIONS",
+    "LINESCAN_SENSOR", "LINE", "TRAJECTORY", "GNSS_IMU", "GNSS_IMU_FREE", "STRIP_CORRECTIONS", "RPC_SENSOR", "SATELLITE_SENSOR", "RPC_CORRECTIONS",
     "SATELLITE_CORRECTIONS", "ROBUST_CHOICES", "OBJECT_SPACES", "TRAJECTORY_MODELS", "FRAME_FREE", "SENSOR_FREE",
     "LINE_FREE", "DEFAULT_IMAGE_SIGMA_PX", "SIGMA_PX", "SIGMA_MM", "SELF_CALIBRATION_VALUE", "SELF_CALIBRATION_SIGMA",
     "SENSOR_KIND_KEYS",
@@ -175,6 +175,23 @@ NAVIGATION = Table((
                                   "a 3 x 3 matrix (an array of 3 rows of 3 numbers)")),
 ))
 
+#: ``[gnss_imu]``: how the GNSS/IMU observations of images.csv were recorded (:mod:`frame.gnss_imu`).
+GNSS_IMU_FREE = ("lever_arm", "boresight")
+STRIP_CORRECTIONS = ("none", "shift", "shift_drift")
+LEVER_ARM_M = Range(-100.0, 100.0, "m")
+GNSS_IMU = Table((
+    Key("lever_arm", Array(Number(LEVER_ARM_M), 3, "an array of 3 lengths (m, image system x, y, z)"),
+        [0.0, 0.0, 0.0]),
+    Key("lever_arm_sigma", Array(Number(sigma_range("m")), 3, "an array of 3 sigmas (m; 0 fixed)"), [0.0, 0.0, 0.0]),
+    Key("boresight", Array(Number(ANGLE_DEG), 3, "an array of 3 angles (deg, omega, phi, kappa)"), [0.0, 0.0, 0.0]),
+    Key("boresight_sigma", Array(Number(sigma_range("deg")), 3, "an array of 3 sigmas (deg; 0 fixed)"),
+        [0.0, 0.0, 0.0]),
+    Key("free", Names(GNSS_IMU_FREE), []),
+    Key("strip_correction", Choice(STRIP_CORRECTIONS), "none"),
+    Key("strip_shift_sigma", Number(sigma_range("m", fixed=False))),
+    Key("strip_drift_sigma", Number(sigma_range("m/s", fixed=False))),
+))
+
 #: ``[[cameras]]``: keys with spec None depend on the self-calibration set (read by the frame reader).
 CAMERA = Table((
     Key("id", String("camera id"), REQUIRED, "a string"),
@@ -259,6 +276,7 @@ PROJECT = Table((
     Key("adjustment", ADJUSTMENT),
     Key("cameras", TableArray("cameras")),
     Key("navigation", NAVIGATION),
+    Key("gnss_imu", GNSS_IMU),
     Key("sensors", TableArray("sensors")),
     Key("trajectory", TRAJECTORY),
 ))
@@ -294,8 +312,11 @@ _ATTITUDES = (OPK_COLUMNS + tuple(f"sigma_{c}" for c in OPK_COLUMNS),
 CORRELATION = NumberCells(Range(-1.0, 1.0), allow_empty=True)
 _CORRELATIONS = tuple(Column(c, CORRELATION, required=False) for c in ("corr_xy", "corr_xz", "corr_yz"))
 
+#: The flight line and exposure time of an image, for the strips' GNSS corrections of ``[gnss_imu]``.
+_STRIP_TIME = (Column("strip", IdCells(), required=False), Column("time", NumberCells(TIME_S), required=False))
+
 IMAGES = CsvSchema("images.csv", (Column("image", IdCells()), Column("camera", IdCells())) + _eo_columns()
-                   + _CORRELATIONS, _ATTITUDES)
+                   + _CORRELATIONS + _STRIP_TIME, _ATTITUDES)
 
 GROUND_POINTS = CsvSchema("ground_points.csv", (
     Column("point", IdCells()),

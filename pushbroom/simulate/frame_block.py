@@ -80,7 +80,7 @@ from pathlib import Path
 import numpy as np
 
 from frame.errors import InputError, NotSolvableError
-from frame.rotation import rotation_matrix
+from frame.rotation import opk_from_rotation, rotation_matrix
 from frame.self_calibration import FocalPlaneGeometry, model_for
 
 from ..project.toml_file import toml_text
@@ -181,6 +181,22 @@ class FrameBlockSpec:
     approx_attitude_error_deg : float, default 0.2
         Only with gnss_imu=False: standard deviation of the approximate angles.
 
+    GNSS/IMU as recorded (:mod:`frame.gnss_imu`; all off by default)
+    ------------------------------------------------------------------
+    lever_arm_m : tuple, default (0, 0, 0)
+        True GNSS antenna offset in the camera's image system; images.csv then holds the antenna.
+    imu_boresight_deg : tuple, default (0, 0, 0)
+        True boresight b (M = dM(b) M_imu); images.csv then holds the IMU's attitude.
+    gnss_strip_shift_m, gnss_strip_drift_m_s : float, default 0
+        Standard deviations of each strip's true GNSS shift (m) and drift (m/s).
+    speed_m_s : float, default 70
+        Ground speed: the exposure times of images.csv's ``time`` column.
+    gnss_imu_free : tuple, default ()
+        Of "lever_arm", "boresight": written as free in ``[gnss_imu]`` (a priori zero) instead of
+        known at their true values.
+    strip_correction : str, default "none"
+        ``[gnss_imu] strip_correction`` written ("shift", "shift_drift").
+
     Project file
     ------------
     name : str or None, default None
@@ -231,12 +247,25 @@ class FrameBlockSpec:
     imu_sigma_deg: float = 0.005
     approx_position_error_m: float = 2.0
     approx_attitude_error_deg: float = 0.2
+    lever_arm_m: tuple = (0.0, 0.0, 0.0)
+    imu_boresight_deg: tuple = (0.0, 0.0, 0.0)
+    gnss_strip_shift_m: float = 0.0
+    gnss_strip_drift_m_s: float = 0.0
+    speed_m_s: float = 70.0
+    gnss_imu_free: tuple = ()
+    strip_correction: str = "none"
 
     name: str | None = None
     max_iterations: int = 50
     robust: str = "none"
     snooping: bool = False
     seed: int = 1
+
+    @property
+    def gnss_imu_recorded(self) -> bool:
+        """True when images.csv holds the antenna and the IMU (lever arm, boresight, strip errors)."""
+        return bool(np.any(self.lever_arm_m) or np.any(self.imu_boresight_deg) or self.gnss_strip_shift_m
+                    or self.gnss_strip_drift_m_s or self.gnss_imu_free or self.strip_correction != "none")
 
     # -- derived plan figures -------------------------------------------------------------
     @property
@@ -295,6 +324,20 @@ class FrameBlockSpec:
                 bad(name, "a number >= 0")
         if self.tilt_deg > 20.0:
             bad("tilt_deg", "a near-nadir tilt of at most 20 deg")
+        for name in ("lever_arm_m", "imu_boresight_deg"):
+            if len(getattr(self, name)) != 3:
+                bad(name, "three numbers")
+        for name in ("gnss_strip_shift_m", "gnss_strip_drift_m_s"):
+            if not getattr(self, name) >= 0.0:
+                bad(name, "a number >= 0")
+        if not self.speed_m_s > 0.0:
+            bad("speed_m_s", "a positive number")
+        if self.strip_correction not in ("none", "shift", "shift_drift"):
+            bad("strip_correction", "'none', 'shift' or 'shift_drift'")
+        if any(n not in ("lever_arm", "boresight") for n in self.gnss_imu_free):
+            bad("gnss_imu_free", "names of 'lever_arm', 'boresight'")
+        if self.gnss_imu_recorded and not self.gnss_imu:
+            bad("gnss_imu", "True with GNSS/IMU as recorded (lever arm, boresight, strip errors)")
         if not 0.0 <= self.tie_jitter <= 1.0:
             bad("tie_jitter", "a fraction in [0, 1]")
         if self.terrain_amplitude_m >= self.flying_height_m:
@@ -383,6 +426,10 @@ class SimulatedBlock:
     blunder_px: np.ndarray
     terrain: dict = field(default_factory=dict)
     stats: dict = field(default_factory=dict)
+    #: exposure time of every image (s)
+    time_s: np.ndarray | None = None
+    #: with GNSS/IMU as recorded: the true lever arm, boresight and strip shifts and drifts
+    gnss_truth: dict | None = None
 
     @property
     def n_images(self) -> int:
@@ -812,8 +859,27 @@ def simulate_frame_block(spec: FrameBlockSpec | None = None, out_dir=None) -> Si
         pos_err, att_err = spec.approx_position_error_m, np.deg2rad(spec.approx_attitude_error_deg)
         position_sigma = np.full((n_img, 3), np.nan)
         opk_sigma = np.full((n_img, 3), np.nan)
-    position_written = np.round(position_true + rng_eo_noise.normal(0.0, pos_err, (n_img, 3)), 6)
-    opk_written_deg = np.rad2deg(opk_true + rng_eo_noise.normal(0.0, att_err, (n_img, 3)))
+    # exposure times: strips flown one after the other, a minute's turn between them
+    strip_duration = (npi - 1) * spec.base_m / spec.speed_m_s + 60.0
+    time_s = np.round(strip * strip_duration + j * spec.base_m / spec.speed_m_s, 6)  # j: the flight order
+    observed_position, observed_opk = position_true, opk_true
+    gnss_truth = None
+    if spec.gnss_imu_recorded:
+        rng_gnss = np.random.default_rng(ss.spawn(1)[0])
+        shifts = rng_gnss.normal(0.0, spec.gnss_strip_shift_m, (ns, 3)) if spec.gnss_strip_shift_m else np.zeros((ns, 3))
+        drifts = (rng_gnss.normal(0.0, spec.gnss_strip_drift_m_s, (ns, 3)) if spec.gnss_strip_drift_m_s
+                  else np.zeros((ns, 3)))
+        mean_time = np.bincount(strip, weights=time_s) / np.bincount(strip)
+        boresight = rotation_matrix(*np.deg2rad(spec.imu_boresight_deg))
+        observed_position = (position_true + np.einsum("nji,j->ni", m_true, np.asarray(spec.lever_arm_m, float))
+                             + shifts[strip] + drifts[strip] * (time_s - mean_time[strip])[:, None])
+        observed_opk = np.stack(opk_from_rotation(np.swapaxes(boresight, -1, -2) @ m_true), axis=1)
+        gnss_truth = {"lever_arm_m": list(map(float, spec.lever_arm_m)),
+                      "boresight_deg": list(map(float, spec.imu_boresight_deg)),
+                      "strips": [f"s{k + 1:0{max(2, len(str(ns)))}d}" for k in range(ns)],
+                      "strip_shift_m": shifts.tolist(), "strip_drift_m_s": drifts.tolist()}
+    position_written = np.round(observed_position + rng_eo_noise.normal(0.0, pos_err, (n_img, 3)), 6)
+    opk_written_deg = np.rad2deg(observed_opk + rng_eo_noise.normal(0.0, att_err, (n_img, 3)))
     opk_written_deg[:, 2] = (opk_written_deg[:, 2] + 180.0) % 360.0 - 180.0
     opk_written_deg = np.round(opk_written_deg, 8)
     opk_written = np.deg2rad(opk_written_deg)
@@ -869,6 +935,8 @@ def simulate_frame_block(spec: FrameBlockSpec | None = None, out_dir=None) -> Si
         blunder_px=blunder_px,
         terrain=terrain,
         stats=stats,
+        time_s=time_s,
+        gnss_truth=gnss_truth,
     )
     if out_dir is not None:
         _write(block, opk_written_deg)
@@ -944,6 +1012,13 @@ def _write(block: SimulatedBlock, opk_written_deg) -> None:
                      "principal_point": [float(v) for v in spec.principal_point_mm], "self_calibration": "none",
                      "free": []}],
     }
+    if spec.gnss_imu_recorded:
+        free = [n for n in ("lever_arm", "boresight") if n in spec.gnss_imu_free]
+        document["gnss_imu"] = {
+            "lever_arm": [0.0] * 3 if "lever_arm" in free else [float(v) for v in spec.lever_arm_m],
+            "boresight": [0.0] * 3 if "boresight" in free else [float(v) for v in spec.imu_boresight_deg],
+            "free": free, "strip_correction": spec.strip_correction}
+        _write_text(truth / "gnss_imu.json", json.dumps(block.gnss_truth, indent=2) + "\n")
     _write_text(out / "project.toml", toml_text(
         document, "Synthetic aerial frame block written by pushbroom.simulate.frame_block; truth in truth/"))
     truth_ap = distortion_truth(spec)
@@ -960,11 +1035,15 @@ def _write(block: SimulatedBlock, opk_written_deg) -> None:
     # images.csv
     pos = block.position_written
     sig_p, sig_a = block.position_sigma_m, np.rad2deg(block.opk_sigma_rad)
-    row_fmt = f"%s,%s,{_METRE},{_METRE},{_METRE},{_DEGREE},{_DEGREE},{_DEGREE},%s,%s,%s,%s,%s,%s\n"
-    lines = ["image,camera,x,y,z,omega,phi,kappa,sigma_x,sigma_y,sigma_z,sigma_omega,sigma_phi,sigma_kappa\n"]
+    row_fmt = f"%s,%s,{_METRE},{_METRE},{_METRE},{_DEGREE},{_DEGREE},{_DEGREE},%s,%s,%s,%s,%s,%s"
+    header = "image,camera,x,y,z,omega,phi,kappa,sigma_x,sigma_y,sigma_z,sigma_omega,sigma_phi,sigma_kappa"
+    recorded = spec.gnss_imu_recorded
+    strip_names = block.gnss_truth["strips"] if recorded else None
+    lines = [header + (",strip,time" if recorded else "") + "\n"]
     for i in range(block.n_images):
         lines.append(
             row_fmt % (ids[i], cam, *pos[i], *opk_written_deg[i], *(_fmt_sigma(v) for v in sig_p[i]), *(_fmt_sigma(v) for v in sig_a[i]))
+            + (f",{strip_names[block.image_strip[i]]},{float(block.time_s[i])!r}" if recorded else "") + "\n"
         )
     _write_text(out / "images.csv", "".join(lines))
 
@@ -1023,9 +1102,10 @@ def _write(block: SimulatedBlock, opk_written_deg) -> None:
             "noise) and this spec. Control and check coordinates in ground_points.csv are truth + "
             "noise of the given sigmas."
         ),
-        # the distortion fields only when used, so blocks without one keep their earlier spec.json
+        # the distortion and GNSS/IMU fields only when used, so blocks without them keep their earlier spec.json
         "spec": {f.name: getattr(spec, f.name) for f in fields(spec)
-                 if spec.distortion != "none" or not f.name.startswith("distortion")},
+                 if (spec.distortion != "none" or not f.name.startswith("distortion"))
+                 and (spec.gnss_imu_recorded or f.name not in _GNSS_IMU_FIELDS)},
         "derived": block.stats,
         "terrain": {
             "formula": "Z = base + amplitude * sum_i weights[i] * sin(wavenumbers[i] . (X, Y) + phases[i])",
@@ -1033,6 +1113,11 @@ def _write(block: SimulatedBlock, opk_written_deg) -> None:
         },
     }
     _write_text(truth / "spec.json", json.dumps(doc, indent=2, default=_json_default) + "\n")
+
+
+#: The fields of :class:`FrameBlockSpec` for GNSS/IMU observations as recorded.
+_GNSS_IMU_FIELDS = ("lever_arm_m", "imu_boresight_deg", "gnss_strip_shift_m", "gnss_strip_drift_m_s", "speed_m_s",
+                    "gnss_imu_free", "strip_correction")
 
 
 def _json_default(o):
