@@ -139,20 +139,23 @@ def _ortho(args) -> int:
         raise InputError("give --geoid FILE or --geoid-undulation N, not both")
     geoid = args.geoid if args.geoid is not None else args.geoid_undulation
     dem = DEM.from_file(args.dem, geoid=geoid)
+    say = (lambda *a, **k: None) if args.quiet else print
     if sensor.crs is None and dem.crs is not None:
         # a project in a local frame whose coordinates are those of the DEM's map grid (the
         # usual case while project CRS are not supported): take them as the local frame, and say so
-        print(f"ortho: note: the orientation is in a local frame; the DEM's CRS {crs_label(dem.crs)} is ignored "
-              "and its map coordinates are taken as that frame's x, y", file=sys.stderr)
+        say(f"ortho: note: the orientation is in a local frame; the DEM's CRS {crs_label(dem.crs)} is ignored "
+            "and its map coordinates are taken as that frame's x, y", file=sys.stderr)
         dem = DEM.from_file(args.dem, geoid=geoid, crs="local")
     crs = args.crs if args.crs is not None else sensor.crs
-    print(f"ortho: image {args.source} ({sensor.width} x {sensor.height} px), orientation from {used}", file=sys.stderr)
+    say(f"ortho: image {args.source} ({sensor.width} x {sensor.height} px), orientation from {used}", file=sys.stderr)
     res = orthorectify(sensor, args.source, dem, args.out, crs=crs, resolution=args.resolution,
                        bounds=args.bounds, tile=args.tile, resampling=args.resampling, nodata=args.nodata,
                        progress=not args.quiet, scheduler=args.dask, workers=args.workers,
-                       max_pixels=args.max_pixels)
-    print(f"orthoimage written to {res.path}: {res.width} x {res.height} px, {res.crs}, "
-          f"{res.transform.a:g} x {-res.transform.e:g} per pixel, {res.tiles} tiles, {res.seconds:.1f} s")
+                       max_pixels=args.max_pixels, overviews=not args.no_overviews, cog=args.cog)
+    levels = ", ".join(str(f) for f in res.overviews) or "none"
+    say(f"orthoimage written to {res.path} ({'Cloud Optimized GeoTIFF' if res.layout == 'COG' else 'tiled GeoTIFF'}): "
+        f"{res.width} x {res.height} px, {res.crs}, {res.transform.a:g} x {-res.transform.e:g} per pixel, "
+        f"{res.tiles} tiles, overviews {levels}, {res.seconds:.1f} s")
     return 0
 
 
@@ -198,7 +201,10 @@ def register(commands, simulate_kinds):
     p.add_argument("--max-pixels", type=_pixel_count, default=MAX_OUTPUT_PIXELS, metavar="N",
                    help=f"largest output raster, width x height in pixels (default {MAX_OUTPUT_PIXELS:.0e}); a bigger "
                         "one is refused before anything is written")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--no-overviews", action="store_true", help="no internal overviews (default: 2, 4, 8, ... down to "
+                                                                "one tile, averaged)")
+    p.add_argument("--cog", action="store_true", help="write a Cloud Optimized GeoTIFF (GDAL's COG driver)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar and no messages (errors still go to stderr)")
     p.set_defaults(func=command_ortho)
 
 

@@ -13,11 +13,12 @@ from __future__ import annotations
 import math
 import time
 from decimal import Decimal
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import rasterio
+from rasterio.enums import Resampling
 from affine import Affine
 
 from frame.errors import InputError
@@ -47,6 +48,10 @@ class OrthoResult:
         ``"local"`` or the CRS label.
     tiles : int
     seconds : float
+    overviews : list of int
+        Decimation factors of the internal overviews.
+    layout : str
+        ``"GTiff"`` (tiled GeoTIFF) or ``"COG"``.
     """
 
     path: Path
@@ -56,6 +61,8 @@ class OrthoResult:
     crs: str
     tiles: int
     seconds: float
+    overviews: list = field(default_factory=list)
+    layout: str = "GTiff"
 
 
 def image_footprint(sensor, dem: DEM, crs=None, samples_per_edge: int = 33):
@@ -208,7 +215,7 @@ def _run_dask(ctx, windows, write, progress, scheduler, workers):
 def orthorectify(sensor, image, dem: DEM, out_path, crs=None, resolution=1.0, bounds=None, tile=512,
                  resampling="bilinear", nodata=None, progress=True, scheduler=None, workers=2,
                  gdal_cache_mb=64, max_source_pixels=4_000_000, compress="deflate",
-                 max_pixels=MAX_OUTPUT_PIXELS) -> OrthoResult:
+                 max_pixels=MAX_OUTPUT_PIXELS, overviews=True, cog=False) -> OrthoResult:
     """Orthorectify an image onto a DEM into a tiled GeoTIFF.
 
     Indirect method per output pixel centre (x, y): h = DEM(x, y) (ellipsoidal, geoid applied
@@ -252,6 +259,12 @@ def orthorectify(sensor, image, dem: DEM, out_path, crs=None, resolution=1.0, bo
     max_pixels : int
         Largest output raster, width x height (default :data:`MAX_OUTPUT_PIXELS`, 4e9): a bigger
         one is refused before anything is written.
+    overviews : bool
+        Internal overviews (reduced-resolution copies, factors 2, 4, 8, ... down to one tile,
+        averaged over valid pixels) for fast display.
+    cog : bool
+        Write a Cloud Optimized GeoTIFF (GDAL's COG driver: tiled, overviews, the layout that
+        readers over HTTP range requests expect) instead of a plain tiled GeoTIFF.
 
     Raises
     ------
@@ -317,5 +330,42 @@ def orthorectify(sensor, image, dem: DEM, out_path, crs=None, resolution=1.0, bo
         raise
     finally:
         bar.close()
+    try:
+        factors = overview_factors(width, height, tile) if (overviews or cog) else []
+        if cog:
+            tmp = _as_cog(tmp, tile, compress)
+        elif factors:
+            with rasterio.open(tmp, "r+") as dst:
+                dst.build_overviews(factors, Resampling.average)
+                dst.update_tags(ns="rio_overview", resampling="average")
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     tmp.replace(out_path)  # a failed run leaves an earlier orthoimage untouched
-    return OrthoResult(out_path, width, height, transform, crs_label(crs), len(windows), time.perf_counter() - t_start)
+    return OrthoResult(out_path, width, height, transform, crs_label(crs), len(windows), time.perf_counter() - t_start,
+                       factors, "COG" if cog else "GTiff")
+
+
+def overview_factors(width: int, height: int, tile: int) -> list:
+    """Overview decimation factors 2, 4, 8, ... until the image fits in one tile."""
+    factors, factor = [], 2
+    while max(width, height) / factor > tile / 2 and min(width, height) / factor >= 1:
+        factors.append(factor)
+        factor *= 2
+    return factors
+
+
+def _as_cog(tiled: Path, tile: int, compress: str) -> Path:
+    """A Cloud Optimized GeoTIFF copy (GDAL's COG driver) of a tiled GeoTIFF, beside it; the tiled one is removed."""
+    import rasterio.shutil
+
+    cog = tiled.with_name(tiled.name + ".cog")
+    try:
+        rasterio.shutil.copy(tiled, cog, driver="COG", COMPRESS=compress.upper(), BLOCKSIZE=tile,
+                             OVERVIEW_RESAMPLING="AVERAGE", BIGTIFF="IF_SAFER")
+    except BaseException:
+        cog.unlink(missing_ok=True)
+        raise
+    finally:
+        tiled.unlink(missing_ok=True)
+    return cog

@@ -72,15 +72,18 @@ def test_ortho_of_a_project_image_uses_the_adjusted_orientation(scene, tmp_path,
     code = main(["ortho", str(src), "--project", str(project), "--image", "img1", "--dem", str(dem_path),
                  "--resolution", "1.0", "--out", str(out), "--tile", "128", "--quiet"])
     assert code == 0
-    assert "orthoimage written to" in capsys.readouterr().out
+    said = capsys.readouterr()
+    assert said.out == "" and said.err == ""  # --quiet: no progress bar, no messages
     ortho, transform, crs = _read(out)
     assert crs is None
     shifts = scene.placement(ortho, transform, scene.texture)
     assert np.abs(shifts).max() < 0.3, shifts
     # a DEM with a CRS for a local project: its map coordinates are taken as the local frame's, with a note
     code = main(["ortho", str(src), "--project", str(project), "--image", "img1", "--dem", str(scene.dem_path),
-                 "--resolution", "1.0", "--out", str(tmp_path / "utm_dem.tif"), "--tile", "128", "--quiet"])
-    assert code == 0 and "DEM's CRS EPSG:32632 is ignored" in capsys.readouterr().err
+                 "--resolution", "1.0", "--out", str(tmp_path / "utm_dem.tif"), "--tile", "128"])
+    said = capsys.readouterr()
+    assert code == 0 and "DEM's CRS EPSG:32632 is ignored" in said.err
+    assert "orthoimage written to" in said.out and "overviews 2" in said.out
     np.testing.assert_array_equal(_read(tmp_path / "utm_dem.tif")[0], ortho)
     # the same raster as the library call with the adjusted EO
     api = orthorectify(truth, src, dem, tmp_path / "api.tif", resolution=1.0, tile=128, progress=False)
@@ -199,7 +202,7 @@ def test_ortho_of_a_strip_image_of_an_adjusted_pushbroom_project(scene, tmp_path
 
     out = tmp_path / "strip_ortho.tif"
     code = main(["ortho", str(src), "--project", str(project), "--image", "S1_F", "--dem", str(dem_path),
-                 "--resolution", "1.0", "--out", str(out), "--tile", "128", "--quiet"])
+                 "--resolution", "1.0", "--out", str(out), "--tile", "128"])
     assert code == 0
     assert "out/trajectory.csv" in capsys.readouterr().err.replace("\\", "/")
     ortho, transform, crs = _read(out)
@@ -449,3 +452,27 @@ def test_the_adjusted_images_csv_is_read_by_the_schema_naming_file_line_and_colu
         with pytest.raises(ProjectFormatError, match=re.escape(f"line 3, column '{column}': {expected}")) as info:
             sensor_from_project(project, "img1")
         assert info.value.path == str(adjusted)
+
+
+def test_overviews_and_cloud_optimized_geotiff(scene, tmp_path, capsys):
+    """Internal overviews by default (factors 2, 4, ... down to one tile, averaged), none with
+    --no-overviews, and a valid Cloud Optimized GeoTIFF with --cog, its full resolution equal to the
+    plain GeoTIFF's."""
+    model = _frame_model_file(scene, tmp_path / "frame.toml")
+    common = [str(scene.frame_image), "--model", str(model), "--dem", str(scene.dem_path), "--resolution", "0.5",
+              "--tile", "64", "--quiet"]
+    assert main(["ortho", *common, "--out", str(tmp_path / "plain.tif")]) == 0
+    assert main(["ortho", *common, "--out", str(tmp_path / "bare.tif"), "--no-overviews"]) == 0
+    assert main(["ortho", *common, "--out", str(tmp_path / "cog.tif"), "--cog"]) == 0
+    with rasterio.open(tmp_path / "plain.tif") as ds:
+        levels, full = ds.overviews(1), ds.read(1)
+        assert levels and levels[0] == 2 and max(ds.width, ds.height) / levels[-1] <= 64
+        reduced = ds.read(1, out_shape=(ds.height // 2, ds.width // 2))  # from the first overview
+        assert np.isfinite(reduced).any()
+    with rasterio.open(tmp_path / "bare.tif") as ds:
+        assert ds.overviews(1) == []
+    with rasterio.open(tmp_path / "cog.tif") as ds:
+        assert ds.tags(ns="IMAGE_STRUCTURE").get("LAYOUT") == "COG"
+        assert ds.overviews(1) and ds.block_shapes[0] == (64, 64)
+        np.testing.assert_array_equal(ds.read(1), full)
+    assert not list(tmp_path.glob("*.partial*")) and not list(tmp_path.glob("*.cog"))
