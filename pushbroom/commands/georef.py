@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["register", "command_georef"]
+__all__ = ["register", "command_georef", "satellite_model"]
 
 
 def register(commands, simulate_kinds) -> None:
@@ -61,17 +61,30 @@ def command_georef(args) -> int:
     return run_guarded(lambda: _georef(args))
 
 
-def _sensor(args):
+def satellite_model(path, no_aberration=False, no_light_time=False, no_refraction=False):
+    """The metadata of a satellite or planetary image and its line-sensor model, as MODEL of georef and rpc fit.
+
+    ``path``: WorldView XML, DIMAP or a CSM ISD (:func:`pushbroom.satellite.read_satellite_metadata`);
+    the switches turn the physical corrections of vendor (Earth) metadata off; an ISD's model has
+    none unless its reader gives them.
+
+    Returns
+    -------
+    metadata, LineSensorModel
+    """
     from pushbroom.linesensor import Corrections
     from pushbroom.satellite import read_satellite_metadata
     from pushbroom.satellite.csm_isd import CsmIsd
 
-    metadata = read_satellite_metadata(args.metadata)
+    metadata = read_satellite_metadata(path)
     if isinstance(metadata, CsmIsd):
         return metadata, metadata.sensor()
-    return metadata, metadata.sensor(Corrections(aberration=not args.no_aberration,
-                                                 light_time=not args.no_light_time,
-                                                 refraction=not args.no_refraction))
+    return metadata, metadata.sensor(Corrections(aberration=not no_aberration, light_time=not no_light_time,
+                                                 refraction=not no_refraction))
+
+
+def _sensor(args):
+    return satellite_model(args.metadata, args.no_aberration, args.no_light_time, args.no_refraction)
 
 
 def _georef(args) -> int:

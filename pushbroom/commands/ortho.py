@@ -22,7 +22,7 @@ from ..ortho.orthorectify import MAX_OUTPUT_PIXELS
 __all__ = ["register", "command_ortho", "sensor_from_project"]
 
 
-def sensor_from_project(folder, image_id: str, eo: str = "auto", rows=None):
+def sensor_from_project(folder, image_id: str, eo: str = "auto", rows=None, block=None):
     """The sensor of an image of a project folder: a frame image, or a line image of a strip.
 
     Line images (``strips.csv``) are handed to
@@ -40,6 +40,10 @@ def sensor_from_project(folder, image_id: str, eo: str = "auto", rows=None):
     eo : {"auto", "adjusted", "input"}
         Exterior orientation from ``out/images.csv`` (adjusted), from the input ``images.csv``,
         or ``auto``: the adjusted one when it exists.
+    rows : int, optional
+        A line image's height when ``strips.csv`` does not give it.
+    block : optional
+        The project as :func:`pushbroom.project.read_project` read it (read here when not given).
 
     Returns
     -------
@@ -61,10 +65,10 @@ def sensor_from_project(folder, image_id: str, eo: str = "auto", rows=None):
     folder = Path(folder)
     if eo not in ("auto", "adjusted", "input"):
         raise InputError(f"--eo: expected auto, adjusted or input, found {eo!r}")
-    block = read_project(folder)
+    block = read_project(folder) if block is None else block
     if isinstance(block, LinescanBlock):
         if image_id in [str(v) for v in block.images.ids] or block.frame is None:
-            return strip_image_from_project(folder, image_id, eo, rows)
+            return strip_image_from_project(folder, image_id, eo, rows, block=block)
         block = block.frame  # a frame image of a mixed block
     ids = [str(v) for v in block.images.ids]
     if image_id not in ids:

@@ -7,10 +7,12 @@ Subcommands (RPC files in any format :func:`pushbroom.rpc.read_rpc` reads):
   ``point,lon,lat,status``;
 - ``refine RPC CONTROL.csv OUT``: columns ``lon,lat,h,col,row`` (+ optional ``point``,
   ``sigma`` px), ``--model shift|shift_drift|affine``; writes the refined RPC00B to OUT;
-- ``convert RPC OUT``: writes the model to OUT.
+- ``convert RPC OUT``: writes the model to OUT;
+- ``fit MODEL OUT``: an RPC fitted to a rigorous model (:mod:`.rpc_fit`).
 
-OUT by its extension: ``.tif``/``.tiff`` a GeoTIFF (updated in place when it exists), ``.rpb``
-an RPB file, ``.json`` GDAL RPC metadata as JSON.  Pixel coordinates are those of docs/project-format.md
+OUT by its extension or ``--format``: ``.tif``/``.tiff`` a GeoTIFF (updated in place when it exists),
+``.rpb`` an RPB file, ``.txt`` an ``_RPC.TXT`` file (GDAL reads ``<image>_RPC.TXT`` beside
+``<image>.tif``), ``.json`` GDAL RPC metadata as JSON.  Pixel coordinates are those of docs/project-format.md
 ((0, 0) = centre of the top-left pixel); results go to stdout as CSV, or to ``--out``.
 
 ``status`` is ``ok``, ``outside_domain`` (the point lies far outside the model's normalised
@@ -62,19 +64,46 @@ def _table(path, required):
     return table, ids
 
 
-def _save_rpc(rpc, out):
-    out = Path(out)
-    suffix = out.suffix.lower()
-    if suffix in (".tif", ".tiff"):
-        rpc.to_geotiff(out)
-    elif suffix == ".rpb":
-        rpc.to_rpb(out)
-    elif suffix == ".json":
-        from ..project.atomic import write_files_atomically
+#: output formats by extension (``--format`` overrides)
+RPC_FORMATS = {".rpb": "rpb", ".json": "json", ".txt": "txt", ".tif": "tif", ".tiff": "tif"}
 
-        write_files_atomically(out.parent, {out.name: json.dumps({"RPC": rpc.to_gdal()}, indent=1) + "\n"})
+
+def output_format(out, fmt=None) -> str:
+    """The RPC format of OUT: ``fmt`` when given, else from the extension (:data:`RPC_FORMATS`)."""
+    if fmt is not None:
+        if fmt not in RPC_FORMATS.values():
+            raise InputError(f"--format: expected one of rpb, json, txt, tif, found {fmt!r}")
+        return fmt
+    suffix = Path(out).suffix.lower()
+    if suffix not in RPC_FORMATS:
+        raise InputError(f"{out}: output format from the extension: expected .rpb, .json, .txt, .tif or .tiff "
+                         f"(or --format), found {suffix!r}")
+    return RPC_FORMATS[suffix]
+
+
+def save_rpc(rpc, out, fmt=None, beside=None) -> str:
+    """Write ``rpc`` to ``out`` in ``fmt`` (:func:`output_format`), with the files ``beside`` it.
+
+    ``beside``: {file name: text} written into OUT's folder together with a text format, all
+    or nothing (:func:`pushbroom.project.write_files_atomically`); after it for a GeoTIFF, whose
+    RPC tag GDAL writes (an existing GeoTIFF is updated in place, its pixels untouched).
+    Returns the format written.
+    """
+    from ..project.atomic import write_files_atomically
+    from ..rpc.writers import rpb_text, rpc_txt_text
+
+    out = Path(out)
+    fmt = output_format(out, fmt)
+    files = dict(beside or {})
+    if fmt == "tif":
+        rpc.to_geotiff(out)
     else:
-        raise InputError(f"{out}: output format from the extension: expected .tif, .tiff, .rpb or .json, found {suffix!r}")
+        text = {"rpb": rpb_text, "txt": rpc_txt_text,
+                "json": lambda r: json.dumps({"RPC": r.to_gdal()}, indent=1) + "\n"}[fmt](rpc)
+        files = {out.name: text, **files}
+    if files:
+        write_files_atomically(out.parent, files)
+    return fmt
 
 
 def _project(args) -> int:
@@ -128,7 +157,7 @@ def _refine(args) -> int:
         sigma_px=sigma, ids=ids,
     )  # fmt: skip
     result = refine(rpc, control, model=args.model)
-    _save_rpc(result.rpc, args.out)
+    save_rpc(result.rpc, args.out, args.format)
     names = ("a0", "a1", "a2", "b0", "b1", "b2")
     print(f"model {args.model}: " + ", ".join(
         f"{n} = {v:.4f} +- {s:.4f} px" for n, v, s in zip(names, result.correction, result.correction_sigma) if s > 0
@@ -141,7 +170,7 @@ def _refine(args) -> int:
 def _convert(args) -> int:
     from ..rpc import read_rpc
 
-    _save_rpc(read_rpc(args.rpc), args.out)
+    save_rpc(read_rpc(args.rpc), args.out, args.format)
     print(f"written {args.out}")
     return 0
 
@@ -150,7 +179,7 @@ def register(commands, simulate_kinds) -> None:
     """Add ``pushbroom rpc ...`` to the command line."""
     from ..cli import run_guarded
 
-    parser = commands.add_parser("rpc", help="RPC00B models: project, localize, refine, convert")
+    parser = commands.add_parser("rpc", help="RPC00B models: project, localize, refine, convert, fit")
     sub = parser.add_subparsers(dest="rpc_command", required=True)
 
     p = sub.add_parser("project", help="ground (lon, lat, h) to image (col, row) with a status per point")
@@ -168,12 +197,18 @@ def register(commands, simulate_kinds) -> None:
     p = sub.add_parser("refine", help="estimate an image-space correction from control points")
     p.add_argument("rpc")
     p.add_argument("control", help="CSV with lon,lat,h,col,row and optional point, sigma (px)")
-    p.add_argument("out", help="refined RPC to write: .tif, .rpb or .json")
+    p.add_argument("out", help="refined RPC to write: .tif, .rpb, .txt (_RPC.TXT) or .json")
+    p.add_argument("--format", choices=sorted(set(RPC_FORMATS.values())), help="output format (default: from OUT's extension)")
     p.add_argument("--model", choices=("shift", "shift_drift", "affine"), default="affine")
     p.add_argument("--sigma-px", type=float, default=1.0, help="image sigma when the CSV has no sigma column")
     p.set_defaults(func=lambda a: run_guarded(lambda: _refine(a)))
 
     p = sub.add_parser("convert", help="write an RPC in another format")
     p.add_argument("rpc")
-    p.add_argument("out", help=".tif, .rpb or .json")
+    p.add_argument("out", help=".tif, .rpb, .txt (_RPC.TXT) or .json")
+    p.add_argument("--format", choices=sorted(set(RPC_FORMATS.values())), help="output format (default: from OUT's extension)")
     p.set_defaults(func=lambda a: run_guarded(lambda: _convert(a)))
+
+    from .rpc_fit import register_fit
+
+    register_fit(sub)

@@ -9,10 +9,10 @@ adjustment:
 - a frame image: the camera's (f, x0, y0) and the image's position and omega, phi, kappa of
   ``images.csv`` (collinearity; images without a complete a priori EO have no a priori model).
 
-For every image an RPC00B is fitted terrain-independently (:func:`pushbroom.rpc.fit_rpc`) to
-``project`` over the image's ground box: the image border (9 points across, 33 along every
-side) localized at the lowest and highest heights of the block's points, extended by the
-heights' margin, converted to longitude and latitude by :class:`.geodetic.GeodeticMapping`.
+For every image an RPC00B is fitted terrain-independently (:func:`pushbroom.rpc.fit.fit_rpc_to_sensor`)
+over the image: a grid of its pixels localized on height layers from the lowest to the highest
+ellipsoidal height of the block's points, extended by the heights' margin, in the longitude and
+latitude of :class:`.geodetic.GeodeticMapping`.
 The fit report (max and RMS error in pixels on the independent denser grid) says how well a
 cubic rational function follows the sensor: for a satellite strip to far below a pixel, for an
 airborne line image not at all, as the aircraft's attitude changes within the strip.
@@ -31,7 +31,7 @@ from frame.rotation import rotation_matrix
 
 from ..linescan.image_model import line_image_model
 from ..linescan.sensor import image_datation
-from ..rpc.fit import fit_rpc, image_border
+from ..rpc.fit import fit_rpc_to_sensor
 
 __all__ = ["AprioriImage", "apriori_images", "height_range", "fit_image_rpc", "ImageRpc"]
 
@@ -131,8 +131,29 @@ class ImageRpc:
     reason: str = ""
 
 
+class _AprioriSensor:
+    """An a priori model through the sensor interface (block coordinates, planes Z = z), for
+    :class:`pushbroom.georef.adapters.GeodeticSensor`."""
+
+    def __init__(self, image: AprioriImage):
+        self.image = image
+        self.width, self.height = int(image.size[0]), int(image.size[1])
+
+    def project(self, x, y, z):
+        col_row = self.image.project(np.column_stack([x, y, z]))
+        return col_row[:, 0], col_row[:, 1], np.all(np.isfinite(col_row), axis=1)
+
+    def localize(self, col, row, z):
+        xyz = self.image.localize(col, row, z)
+        return xyz[:, 0], xyz[:, 1], np.all(np.isfinite(xyz), axis=1)
+
+
 def fit_image_rpc(image: AprioriImage, mapping, heights, **fit_options) -> ImageRpc:
-    """Fit an RPC00B to ``image.project`` over its ground box (see the module docstring).
+    """Fit an RPC00B to the image's a priori model over the image (see the module docstring).
+
+    The fit is :func:`pushbroom.rpc.fit.fit_rpc_to_sensor` of the image seen in geodetic
+    coordinates (:class:`pushbroom.georef.adapters.GeodeticSensor`), its grid's rows from the
+    first one the trajectory covers.
 
     Parameters
     ----------
@@ -140,28 +161,18 @@ def fit_image_rpc(image: AprioriImage, mapping, heights, **fit_options) -> Image
     mapping : GeodeticMapping
         Block coordinates <-> lon, lat, h.
     heights : (float, float)
-        Lowest and highest block Z (m) the RPC must cover.
+        Lowest and highest ellipsoidal height (m) the RPC must cover (:func:`height_range` of the
+        points' heights through ``mapping``).
     **fit_options
-        Passed to :func:`pushbroom.rpc.fit_rpc` (grid, check_grid, regularisation).
+        Passed to :func:`pushbroom.rpc.fit.fit_rpc_to_sensor` (grid, check_grid, regularisation).
     """
+    from ..georef.adapters.geodetic import GeodeticSensor
+
     if image is None:
         return ImageRpc(None, None, "no a priori exterior orientation (position and angles) in images.csv")
-    width, rows, first = image.size
-    col, row = image_border(width, rows, first)
-    corners = np.vstack([image.localize(col, row, np.full(col.shape, z)) for z in heights])
-    corners = corners[np.all(np.isfinite(corners), axis=1)]
-    if len(corners) < 4:
-        return ImageRpc(None, None, "the a priori model does not see the ground at the block's heights")
-    lon, lat, h = mapping.to_geodetic(corners)
-    pad_lon, pad_lat = 0.01 * np.ptp(lon), 0.01 * np.ptp(lat)
-    bounds = (lon.min() - pad_lon, lon.max() + pad_lon, lat.min() - pad_lat, lat.max() + pad_lat, h.min(), h.max())
-
-    def project(lon_deg, lat_deg, h_m):
-        col_row = image.project(mapping.from_geodetic(lon_deg, lat_deg, h_m))
-        return col_row[:, 0], col_row[:, 1]
-
     try:
-        rpc, report = fit_rpc(project, bounds, width=int(width), height=int(rows), **fit_options)
+        rpc, report = fit_rpc_to_sensor(GeodeticSensor(_AprioriSensor(image), mapping), heights,
+                                        first_row=image.size[2], **fit_options)
     except NotSolvableError as exc:
         return ImageRpc(None, None, str(exc))
     return ImageRpc(rpc, report)

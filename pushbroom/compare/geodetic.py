@@ -15,6 +15,10 @@ RPC00B models take longitude, latitude (degrees) and ellipsoidal height (metres)
   changes nothing measurable: the Earth's curvature (h = Z + d^2 / 2R, 0.3 m at 2 km from the
   origin) is a smooth function of position that the cubic RPC absorbs (tested: two origins give
   the same check-point errors to 1e-3 px and 1e-3 m).
+
+A sensor oriented in the coordinates of a projected CRS itself (a sensor model file with
+``crs = "EPSG:32632"``: easting, northing and the CRS's height taken as a Cartesian mapping
+frame) maps through that CRS: :meth:`GeodeticMapping.for_map_crs`.
 """
 
 from __future__ import annotations
@@ -40,13 +44,20 @@ class GeodeticMapping:
         Of kind ``"enu"`` or ``"ecef"`` (a frame with a CRS).
     description : str
         How the mapping was chosen, for reports.
+    in_crs : bool
+        The coordinates are those of ``frame.crs`` itself (a map grid and its heights), not of
+        the frame (:meth:`for_map_crs`).
     """
 
-    def __init__(self, frame: ComputationFrame, description: str):
+    def __init__(self, frame: ComputationFrame, description: str, in_crs: bool = False):
         if frame.kind not in ("enu", "ecef"):
             raise InputError(f"GeodeticMapping: expected an 'enu' or 'ecef' computation frame, found {frame.kind!r}")
         self.frame = frame
         self.description = description
+        if in_crs:
+            self._ecef_from, self._from_ecef = frame.ecef_from_crs, frame.crs_from_ecef
+        else:
+            self._ecef_from, self._from_ecef = frame.ecef_from_frame, frame.frame_from_ecef_points
 
     @classmethod
     def for_block(cls, block, local_origin=None) -> "GeodeticMapping":
@@ -58,6 +69,11 @@ class GeodeticMapping:
         frame = getattr(block, "computation_frame", None)
         if frame is not None and frame.kind in ("enu", "ecef"):
             return cls(frame, f"the block's {frame.kind.upper()} frame of {frame.crs.name}")
+        return cls.for_local(local_origin)
+
+    @classmethod
+    def for_local(cls, local_origin=None) -> "GeodeticMapping":
+        """Local coordinates taken as east-north-up (WGS 84) at ``local_origin`` (default :data:`DEFAULT_LOCAL_ORIGIN`)."""
         origin = DEFAULT_LOCAL_ORIGIN if local_origin is None else tuple(float(v) for v in local_origin)
         if len(origin) != 3 or not all(np.isfinite(origin)) or not -89.0 <= origin[1] <= 89.0:
             raise InputError(f"local origin: expected lon, lat (|lat| <= 89 deg), h, found {local_origin!r}")
@@ -65,12 +81,21 @@ class GeodeticMapping:
         return cls(frame, f"local coordinates as east-north-up at lon {origin[0]:g}, lat {origin[1]:g} deg, "
                           f"h {origin[2]:g} m (WGS 84)")
 
+    @classmethod
+    def for_map_crs(cls, crs) -> "GeodeticMapping":
+        """Coordinates of a projected CRS (easting, northing, its height), through pyproj and the datum's ellipsoid."""
+        frame = ComputationFrame.ecef(crs)
+        if not (frame.crs.is_projected or (frame.crs.is_compound and frame.crs.sub_crs_list[0].is_projected)):
+            raise InputError(f"crs: a sensor's Cartesian mapping frame needs a projected CRS (or 'local'), found "
+                             f"{frame.crs.name!r}")
+        return cls(frame, f"map coordinates of {frame.crs.name} ({frame.height_kind} heights)", in_crs=True)
+
     def to_geodetic(self, xyz):
         """(lon deg, lat deg, h m), each (n,), of block points (n, 3)."""
-        ecef = self.frame.ecef_from_frame(np.asarray(xyz, dtype=float).reshape(-1, 3))
+        ecef = self._ecef_from(np.asarray(xyz, dtype=float).reshape(-1, 3))
         return geodetic_from_ecef(ecef, self.frame.ellipsoid)
 
     def from_geodetic(self, lon, lat, h):
         """Block coordinates (n, 3) of geodetic points."""
         ecef = ecef_from_geodetic(np.ravel(lon), np.ravel(lat), np.ravel(h), self.frame.ellipsoid)
-        return self.frame.frame_from_ecef_points(ecef.reshape(-1, 3))
+        return self._from_ecef(ecef.reshape(-1, 3))

@@ -130,7 +130,7 @@ def _rpc(context, control, check):
 
     if "rpc" not in context.cache:  # the a priori models do not depend on the control: fit once
         mapping = GeodeticMapping.for_block(context.block, context.local_origin)
-        heights = height_range(context.reference[:, 2])
+        heights = height_range(mapping.to_geodetic(context.reference)[2])  # ellipsoidal
         fits = [fit_image_rpc(image, mapping, heights) for image in apriori_images(context.block)]
         context.cache["rpc"] = (mapping, fits)
         reports = [f.report for f in fits if f.report is not None]

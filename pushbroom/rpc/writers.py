@@ -1,6 +1,6 @@
-"""Writers of RPC models that GDAL reads back identically: GeoTIFF RPC tags and RPB files.
+"""Writers of RPC models that GDAL reads back identically: GeoTIFF RPC tags, RPB and ``_RPC.TXT`` files.
 
-Both formats hold raw RPC00B coefficients and offsets: (col, row) = (0, 0) is the centre of the
+All three hold raw RPC00B coefficients and offsets: (col, row) = (0, 0) is the centre of the
 top-left pixel, as in :class:`pushbroom.rpc.RPC`, so nothing is shifted on the way out.  Numbers
 are written with 17 significant digits, enough to read back the same binary doubles.
 """
@@ -8,23 +8,25 @@ are written with 17 significant digits, enough to read back the same binary doub
 from __future__ import annotations
 
 import math
+import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from frame.errors import InputError
 
-from ..project.atomic import write_files_atomically
+from ..project.atomic import new_file_mode, write_files_atomically
 from .model import RPC
 
-__all__ = ["write_geotiff", "write_rpb", "rpb_text"]
+__all__ = ["write_geotiff", "write_rpb", "rpb_text", "rpc_txt_text", "write_rpc_txt"]
 
 
 def write_geotiff(rpc: RPC, path, width=None, height=None) -> Path:
     """Attach ``rpc`` to a GeoTIFF (RPC tag, through GDAL).
 
     If ``path`` exists it is updated in place (pixels untouched, the RPC replaced).  Otherwise a
-    new sparse, tiled, one-band 8-bit GeoTIFF of ``width`` x ``height`` pixels is created (by
+    new (written under a temporary name beside it, then renamed) sparse, tiled, one-band 8-bit GeoTIFF of ``width`` x ``height`` pixels is created (by
     default the size the RPC states, else ``samp_off + samp_scale`` by ``line_off + line_scale``):
     unwritten tiles take no room, so it is a small carrier of the model for tools that take a
     raster.
@@ -49,8 +51,17 @@ def write_geotiff(rpc: RPC, path, width=None, height=None) -> Path:
         driver="GTiff", width=width, height=height, count=1, dtype="uint8",
         tiled=True, blockxsize=256, blockysize=256, sparse_ok=True, compress="deflate", rpcs=rpcs,
     )  # fmt: skip
-    with rasterio.open(path, "w", **profile):
-        pass
+    # written beside its name and moved over it: a failure leaves no half-written carrier
+    descriptor, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(descriptor)
+    try:
+        os.chmod(temporary, new_file_mode())  # the mode of a new file, not mkstemp's 0600
+        with rasterio.open(temporary, "w", **profile):
+            pass
+        os.replace(temporary, path)
+    finally:
+        if os.path.exists(temporary):
+            os.remove(temporary)
     return path
 
 
@@ -88,4 +99,29 @@ def write_rpb(rpc: RPC, path, satellite_id: str = "UNKNOWN", band_id: str = "P")
     """
     path = Path(path)
     write_files_atomically(path.parent, {path.name: rpb_text(rpc, satellite_id, band_id)})
+    return path
+
+
+def rpc_txt_text(rpc: RPC) -> str:
+    """The ``KEY: value`` text of ``rpc`` that GDAL reads as ``<image>_RPC.TXT`` beside a raster.
+
+    The keys of the GDAL RPC metadata domain (``LINE_OFF``, ..., ``HEIGHT_SCALE``), each
+    polynomial as ``LINE_NUM_COEFF_1`` .. ``_20`` and ``ERR_BIAS``/``ERR_RAND`` (-1: unknown);
+    numbers without units, 17 significant digits (the IKONOS-style reader
+    :func:`pushbroom.rpc.readers.read_ikonos_text` reads it back too).
+    """
+    lines = []
+    for key, value in rpc.to_gdal().items():
+        values = value.split()
+        if len(values) == 1:
+            lines.append(f"{key}: {value}")
+        else:
+            lines.extend(f"{key}_{k}: {v}" for k, v in enumerate(values, start=1))
+    return "\n".join(lines) + "\n"
+
+
+def write_rpc_txt(rpc: RPC, path) -> Path:
+    """Write ``rpc`` as an ``_RPC.TXT`` file (atomically); GDAL reads ``<image>_RPC.TXT`` beside ``<image>.tif``."""
+    path = Path(path)
+    write_files_atomically(path.parent, {path.name: rpc_txt_text(rpc)})
     return path

@@ -149,6 +149,9 @@ class CsmIsd:
     datation : LineDatation
     focal_plane : CsmFocalPlane
     trajectory : OrbitTrajectory
+    reference_heights_m : (float, float) or None
+        ``reference_height`` (``minheight``, ``maxheight``, in its ``unit``, default m): the
+        heights above the ellipsoid the image's terrain spans, where the ISD states them.
     """
 
     path: Path
@@ -161,6 +164,7 @@ class CsmIsd:
     datation: LineDatation
     focal_plane: CsmFocalPlane
     trajectory: OrbitTrajectory
+    reference_heights_m: tuple | None = None
 
     def sensor(self, corrections: Corrections | None = None) -> LineSensorModel:
         """The line-sensor model of the image (no physical corrections unless asked)."""
@@ -194,6 +198,18 @@ def _body(isd: _Isd) -> Body:
         return body_from_radii(name, a, b)
     except InputError as exc:
         raise isd.error("radii", str(exc)) from None
+
+
+def _reference_heights(isd: _Isd):
+    """(minheight, maxheight) in metres of ``reference_height``, or None when the ISD has none."""
+    if isd.get("reference_height", None, required=False) is None:
+        return None
+    factor = isd.unit_factor("reference_height.unit", default="m")
+    low = isd.number("reference_height.minheight") * factor
+    high = isd.number("reference_height.maxheight") * factor
+    if not high > low:
+        raise isd.error("reference_height", f"expected minheight < maxheight, found {low:g} .. {high:g} m")
+    return low, high
 
 
 def _rotations(isd: _Isd, key, center):
@@ -295,7 +311,7 @@ def read_csm_isd(path) -> CsmIsd:
     return CsmIsd(path=path, platform=str(isd.get("name_platform", "", required=False)),
                   sensor_name=str(isd.get("name_sensor", "", required=False)), n_rows=n_rows, n_cols=n_cols,
                   center_ephemeris_time_s=center, body=body, datation=datation, focal_plane=focal_plane,
-                  trajectory=trajectory)
+                  trajectory=trajectory, reference_heights_m=_reference_heights(isd))
 
 
 def _toward_the_body(focal_plane: CsmFocalPlane, datation, trajectory, body, n_rows, isd) -> CsmFocalPlane:

@@ -134,7 +134,7 @@ def in_computation_frame(block):
     return frame if frame is not None and getattr(frame, "crs", None) is not None else None
 
 
-def strip_image_from_project(folder, image_id: str, eo: str = "auto", rows=None):
+def strip_image_from_project(folder, image_id: str, eo: str = "auto", rows=None, block=None):
     """The :class:`LineScanSensor` of a line image of a pushbroom project folder.
 
     The sensor and CCD line from ``project.toml``, the timing from ``strips.csv`` (and
@@ -154,6 +154,8 @@ def strip_image_from_project(folder, image_id: str, eo: str = "auto", rows=None)
     eo : {"auto", "adjusted", "input"}
     rows : int, optional
         Image height, needed when ``strips.csv`` has no ``rows`` for the image.
+    block : LinescanBlock, optional
+        The project as :func:`pushbroom.project.read_project` read it (read here when not given).
 
     Returns
     -------
@@ -167,7 +169,7 @@ def strip_image_from_project(folder, image_id: str, eo: str = "auto", rows=None)
     folder = Path(folder)
     if eo not in ("auto", "adjusted", "input"):
         raise InputError(f"--eo: expected auto, adjusted or input, found {eo!r}")
-    block = read_project(folder)
+    block = read_project(folder) if block is None else block
     if not isinstance(block, LinescanBlock):
         raise InputError(f"{folder}: not a pushbroom project (no [[sensors]] / strips.csv)")
     ids = [str(v) for v in block.images.ids]

@@ -7,6 +7,9 @@ seen from the straight ray's point (:meth:`pushbroom.linesensor.LineSensorModel.
 which :meth:`~.line_sensor.LineSensorAdapter.ray_shift` gives to
 :func:`pushbroom.dem.localize_on_dem`, so that DEM localisation and ``project`` describe the
 same ray.
+
+:class:`BodyGeodeticSensor` is the same for a model of any body (a CSM ISD of Mars): the body's
+own geodetic coordinates on its ellipsoid, for RPC fitting (``pushbroom rpc fit``).
 """
 
 from __future__ import annotations
@@ -18,10 +21,48 @@ from ...linesensor.model import LineSensorModel
 from ..crs import as_crs
 from .line_sensor import LineSensorAdapter
 
-__all__ = ["SatelliteSensor"]
+__all__ = ["BodyGeodeticSensor", "SatelliteSensor"]
 
 
-class SatelliteSensor(LineSensorAdapter):
+class BodyGeodeticSensor(LineSensorAdapter):
+    """A line-sensor model of any body with the body's own geodetic ground coordinates.
+
+    Longitude east and geodetic latitude (degrees, the ellipsoid's normal: planetographic on a
+    planet) and the height above the model's ellipsoid (m); rays in the body-fixed frame.
+    ``crs``/``cartesian_crs`` are the body's CRSs where pyproj knows them
+    (:attr:`pushbroom.linesensor.Body.geodetic_crs`), else None: such a sensor serves RPC
+    fitting, not the DEM and orthorectification of :mod:`pushbroom.georef`, whose None means a
+    local frame.
+
+    Parameters
+    ----------
+    model : pushbroom.linesensor.LineSensorModel
+        With an ellipsoid (a satellite or planetary image, not a local aerial frame).
+    crs, cartesian_crs : str or pyproj.CRS, optional
+        The geographic and body-fixed CRSs (default: the body's).
+    """
+
+    def __init__(self, model: LineSensorModel, crs=None, cartesian_crs=None):
+        if not isinstance(model, LineSensorModel):
+            raise InputError(f"{type(self).__name__}: argument 'model' must be a LineSensorModel, found "
+                             f"{type(model).__name__}")
+        if model.body.ellipsoid is None:
+            raise InputError(f"{type(self).__name__}: the model images a local frame without an ellipsoid; geodetic "
+                             "coordinates need a body")
+        crs = crs or model.body.geodetic_crs
+        cartesian_crs = cartesian_crs or model.body.geocentric_crs
+        super().__init__(model, as_crs(crs) if crs else None, as_crs(cartesian_crs) if cartesian_crs else None)
+
+    def to_world(self, lon, lat, h):
+        """Geodetic (degrees, m above the ellipsoid) -> body-fixed (n, 3)."""
+        return ecef_from_geodetic(lon, lat, h, self.model.body.ellipsoid)
+
+    def from_world(self, xyz):
+        """Body-fixed (n, 3) -> lon, lat (degrees), h (m)."""
+        return geodetic_from_ecef(xyz, self.model.body.ellipsoid)
+
+
+class SatelliteSensor(BodyGeodeticSensor):
     """A satellite image of the Earth with its rigorous line-sensor model.
 
     Parameters
@@ -31,21 +72,10 @@ class SatelliteSensor(LineSensorAdapter):
     """
 
     def __init__(self, model: LineSensorModel):
-        if not isinstance(model, LineSensorModel):
-            raise InputError(f"SatelliteSensor: argument 'model' must be a LineSensorModel, found "
-                             f"{type(model).__name__}")
-        if not model.body.is_earth:
+        if isinstance(model, LineSensorModel) and not model.body.is_earth:
             raise InputError(f"SatelliteSensor: the model images {model.body.name!r}; geographic coordinates of "
                              "EPSG:4979 need the Earth")
-        super().__init__(model, as_crs("EPSG:4979"), as_crs("EPSG:4978"))
-
-    def to_world(self, lon, lat, h):
-        """Geodetic (degrees, ellipsoidal m) -> ECEF (n, 3)."""
-        return ecef_from_geodetic(lon, lat, h, self.model.body.ellipsoid)
-
-    def from_world(self, xyz):
-        """ECEF (n, 3) -> lon, lat (degrees), h (m)."""
-        return geodetic_from_ecef(xyz, self.model.body.ellipsoid)
+        super().__init__(model, "EPSG:4979", "EPSG:4978")
 
     @classmethod
     def from_metadata(cls, path, aberration=True, refraction=True, light_time=True) -> "SatelliteSensor":
