@@ -185,10 +185,12 @@ def _from_model_file(path, args) -> FitSource:
     if isinstance(sensor, (LineScanSensor, FrameSensor)):
         kind = "line-scanner" if isinstance(sensor, LineScanSensor) else "frame"
         return _cartesian(sensor, _mapping_of(sensor, args.local_origin), f"{kind} model file {Path(path).name}")
-    kind = type(sensor).__name__.removesuffix("Sensor")
-    raise InputError(f"{path}: a model file of type {kind!r} is an empirical model; rpc fit takes rigorous models "
-                     "(linescan, satellite, frame)" + ("; `pushbroom rpc convert` writes an RPC in another format"
-                                                       if kind == "RPC" else ""))
+    from ..georef.adapters import RPCSensor
+
+    kind = "an RPC" if isinstance(sensor, RPCSensor) else "an empirical model (DLT, affine)"
+    raise InputError(f"{path}: the model file describes {kind}; rpc fit takes rigorous models (types linescan, "
+                     "satellite, frame)" + ("; `pushbroom rpc convert` writes an RPC in another format"
+                                            if isinstance(sensor, RPCSensor) else ""))
 
 
 def _metadata_heights_of_model_file(path):

@@ -55,3 +55,19 @@ def test_extra_control_points_leave_the_rest_of_the_simulated_block_unchanged():
     assert np.all((xy[:, 0] > 0) & (xy[:, 0] < 600.0)) and np.all((xy[:, 1] >= 0) & (xy[:, 1] <= 1000.0))
     with pytest.raises(InputError, match="control_points: expected at least 4"):
         simulate_ads_block(AdsBlockSpec(control_points=3, **spec))
+
+
+def test_map_grid_of_a_projected_crs():
+    """for_map_crs: (easting, northing, h) of UTM 32N <-> lon, lat, h, as pyproj converts them."""
+    mapping = GeodeticMapping.for_map_crs("EPSG:32632")
+    assert "UTM zone 32N" in mapping.description
+    rng = np.random.default_rng(1)
+    xyz = np.column_stack([rng.uniform(4e5, 6e5, 50), rng.uniform(4.9e6, 5.1e6, 50), rng.uniform(-100, 3000, 50)])
+    lon, lat, h = mapping.to_geodetic(xyz)
+    lon_p, lat_p = pyproj.Transformer.from_crs("EPSG:32632", "EPSG:4326", always_xy=True).transform(xyz[:, 0], xyz[:, 1])
+    np.testing.assert_allclose(lon, lon_p, atol=1e-9)
+    np.testing.assert_allclose(lat, lat_p, atol=1e-9)
+    np.testing.assert_allclose(h, xyz[:, 2], atol=1e-6)
+    np.testing.assert_allclose(mapping.from_geodetic(lon, lat, h), xyz, atol=1e-5)
+    with pytest.raises(InputError, match="needs a projected CRS"):
+        GeodeticMapping.for_map_crs("EPSG:4326")

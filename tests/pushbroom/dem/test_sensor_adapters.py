@@ -145,3 +145,52 @@ def test_projection_in_chunks_is_the_projection_at_once():
     for a, b in zip(whole, parts):
         assert a.shape == (3, 37)
         np.testing.assert_array_equal(a, b)
+
+
+def test_geodetic_view_of_a_local_strip_localizes_at_ellipsoidal_heights():
+    """GeodeticSensor: a local strip as east-north-up at an assumed origin; its localize gives the point
+    of the pixel's ray at the ellipsoidal height asked for (pyproj's conversion, independently),
+    and project takes it back to the pixel."""
+    from pushbroom.compare.geodetic import GeodeticMapping
+    from pushbroom.georef.adapters import GeodeticSensor
+
+    strip = _strip()
+    mapping = GeodeticMapping.for_local((7.0, 46.0, 400.0))
+    sensor = GeodeticSensor(strip, mapping)
+    assert sensor.crs.to_epsg() == 4979 and (sensor.width, sensor.height) == (2000, 1800)
+    rng = np.random.default_rng(3)
+    col, row, h = rng.uniform(0, 1999, 300), rng.uniform(0, 1799, 300), rng.uniform(500.0, 800.0, 300)
+    lon, lat, ok = sensor.localize(col, row, h)
+    assert ok.all()
+    xyz = mapping.from_geodetic(lon, lat, h)
+    # the point lies on the pixel's ray: the strip projects it back to the pixel
+    c, r, st = strip.project(xyz[:, 0], xyz[:, 1], xyz[:, 2])
+    assert st.all() and np.abs(c - col).max() < 1e-4 and np.abs(r - row).max() < 1e-4
+    # its ellipsoidal height is h (pyproj: ECEF of the ENU point -> geodetic)
+    ecef = mapping.frame.ecef_from_frame(xyz)
+    _, _, h_pyproj = Transformer.from_crs("EPSG:4978", "EPSG:4979", always_xy=True).transform(*ecef.T)
+    assert np.abs(h_pyproj - h).max() < 1e-6
+    # the plane Z = h is not the ellipsoid height h: up to d^2 / 2R off (d up to 2 km here)
+    x_plane, y_plane, _ = strip.localize(col, row, h - 400.0)
+    assert np.hypot(x_plane - xyz[:, 0], y_plane - xyz[:, 1]).max() > 0.01
+    c, r, st = sensor.project(lon, lat, h)
+    assert st.all() and np.abs(c - col).max() < 1e-4
+    # a height above the aircraft is not reached: not ok, nan
+    lon, lat, ok = sensor.localize(col[:3], row[:3], np.full(3, 5000.0))
+    assert not ok.any() and np.isnan(lon).all()
+
+
+def test_body_geodetic_sensor_of_mars_and_refusals():
+    from frame.errors import InputError
+    from pushbroom.georef.adapters import BodyGeodeticSensor
+    from pushbroom.satellite import read_csm_isd
+
+    model = read_csm_isd(shared_data("usgscsm", "ctxLineScan.json")).sensor()
+    sensor = BodyGeodeticSensor(model)
+    assert sensor.crs is None and (sensor.width, sensor.height) == (5000, 11264)
+    lon, lat, ok = sensor.localize(np.array([2500.0]), np.array([5600.0]), np.array([0.0]))
+    assert ok.all() and 76.0 < lon[0] < 78.0 and 17.0 < lat[0] < 19.0
+    with pytest.raises(InputError, match="geographic coordinates of EPSG:4979 need the Earth"):
+        SatelliteSensor(model)
+    with pytest.raises(InputError, match="a local frame without an ellipsoid"):
+        BodyGeodeticSensor(_strip().model)

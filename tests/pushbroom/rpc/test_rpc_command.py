@@ -65,6 +65,17 @@ def test_bad_input_exit_codes(rpc_data, tmp_path, capsys):
     assert not (tmp_path / "r.rpb").exists()
 
 
+def test_convert_with_an_explicit_format(rpc_data, tmp_path):
+    """--format overrides the extension: an _RPC.TXT under another name, an RPB named .dat."""
+    source = RPC.from_file(rpc_data / "rpc_PLEIADES.xml")
+    for fmt in ("txt", "rpb", "json"):
+        out = tmp_path / f"model_{fmt}.dat"
+        assert main(["rpc", "convert", str(rpc_data / "rpc_PLEIADES.xml"), str(out), "--format", fmt]) == 0
+        assert RPC.from_file(out) == source  # the readers recognise the content, not the name
+    assert "LINE_NUM_COEFF_20:" in (tmp_path / "model_txt.dat").read_text()
+    assert "lineNumCoef = (" in (tmp_path / "model_rpb.dat").read_text()
+
+
 # Issue 11, item 9: all-zero denominators, 1e308 and 1e-320 went through with exit 0 and inf/NaN
 # pixels; `rpc project` had no status column.
 

@@ -51,6 +51,27 @@ def test_rpb_read_back_by_gdal(rpc_data, tmp_path, name):
 
 
 @pytest.mark.parametrize("name", NAMES)
+def test_rpc_txt_read_back_by_gdal(rpc_data, tmp_path, name):
+    """GDAL reads <image>_RPC.TXT beside <image>.tif (when the raster has no RPC of its own)."""
+    from pushbroom.rpc.writers import write_rpc_txt
+
+    rpc = RPC.from_file(rpc_data / name)
+    image = tmp_path / "scene.tif"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with rasterio.open(image, "w", driver="GTiff", width=8, height=8, count=1, dtype="uint8"):
+            pass
+    write_rpc_txt(rpc, tmp_path / "scene_RPC.TXT")
+    with rasterio.open(image) as dataset:
+        assert dataset.rpcs is not None, "GDAL found the _RPC.TXT beside the raster"
+        assert RPC.from_gdal(dataset.rpcs.to_gdal()) == rpc
+        lon, lat, h = ground_points(rpc)
+        np.testing.assert_array_equal(gdal_projection(dataset.rpcs, lon, lat, h),
+                                      gdal_projection(rpc.to_rasterio(), lon, lat, h))
+    assert RPC.from_file(tmp_path / "scene_RPC.TXT") == rpc
+
+
+@pytest.mark.parametrize("name", NAMES)
 def test_geotiff_read_back_by_gdal(rpc_data, tmp_path, name):
     rpc = RPC.from_file(rpc_data / name)
     path = rpc.to_geotiff(tmp_path / "carrier.tif", width=500, height=400)

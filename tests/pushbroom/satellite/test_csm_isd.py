@@ -112,11 +112,21 @@ def _write(tmp_path, edit):
     (lambda d: d["radii"].update(unit="miles"), "radii.unit"),
     (lambda d: d["instrument_pointing"]["quaternions"][3].__setitem__(0, 7.0), "unit quaternions"),
     (lambda d: d.update(image_lines=0), "image_lines"),
+    (lambda d: d["reference_height"].update(unit="ft"), "reference_height.unit"),
+    (lambda d: d["reference_height"].update(minheight=50, maxheight=-50), "minheight < maxheight"),
+    (lambda d: d["reference_height"].pop("maxheight"), "reference_height.maxheight"),
 ])
 def test_bad_isds_are_refused_naming_the_key(tmp_path, edit, match):
     with pytest.raises(ProjectFormatError, match=match) as info:
         read_csm_isd(_write(tmp_path, edit))
     assert "isd.json" in str(info.value)
+
+
+def test_reference_heights_in_their_unit(tmp_path):
+    assert read_csm_isd(ORBITAL).reference_heights_m == (-1000.0, 1000.0)
+    path = _write(tmp_path, lambda d: d["reference_height"].update(unit="km", minheight=-2, maxheight=3.5))
+    assert read_csm_isd(path).reference_heights_m == (-2000.0, 3500.0)
+    assert read_csm_isd(_write(tmp_path, lambda d: d.pop("reference_height"))).reference_heights_m is None
 
 
 def test_not_json_is_refused_with_the_line(tmp_path):
