@@ -13,41 +13,37 @@ typedef long long i64;
 #define BEHIND 3
 #define NOT_CONVERGED 5
 
+/* A node array with its bucket index: bucket[j] is the interval holding nodes[0] + j / inv_step,
+   so that the interval of any x is a lookup and a step or two (the nodes are refined unevenly:
+   a binary search there cost a third of the search's time) */
+typedef struct {
+  const double* nodes; i64 n_nodes; const i64* bucket; i64 n_buckets; double inv_step;
+} Nodes;
+
 typedef struct {
   /* pose table */
-  i64 n_nodes; const double *times, *values, *start, *end;
+  Nodes time; const double *values, *start, *end;
   /* detector table */
-  const double *basis; i64 n_det; const double *a, *b, *bs, *col, *cs, *pix;
+  const double* basis; Nodes det; const double *b, *bs, *col, *cs, *pix;
   /* corrections */
-  int light_time, aberration; const double *omega;
+  int light_time, aberration; const double* omega;
 } Tables;
 
-static i64 find_interval(const double* nodes, i64 n_nodes, double x, i64 hint) {
+static i64 find_interval(const Nodes* N, double x, i64 hint) {
   /* the k with nodes[k] <= x < nodes[k+1], clipped to 0 .. n_nodes - 2 (numpy searchsorted right - 1):
-     the hint, else a guess proportional to x (the nodes are nearly equally spaced) and a few steps
-     from it, else a binary search */
+     the hint when it holds x, else from the bucket of x */
+  const double* nodes = N->nodes;
   if (!(x == x)) return 0;
-  const i64 last = n_nodes - 2;
+  const i64 last = N->n_nodes - 2;
   if (x < nodes[1]) return 0;
   if (x >= nodes[last]) return last;
-  i64 k = hint;
-  if (k < 0 || k > last || !(x >= nodes[k] && x < nodes[k + 1])) {
-    double guess = (x - nodes[0]) / (nodes[last + 1] - nodes[0]) * (double) (last + 1);
-    k = guess > 0 ? (i64) guess : 0;
-    if (k > last) k = last;
-    for (int step = 0; step < 8; ++step) {
-      if (x < nodes[k]) --k;
-      else if (x >= nodes[k + 1]) ++k;
-      else return k;
-    }
-  } else {
-    return k;
-  }
-  i64 lo = 0, hi = n_nodes;
-  while (lo < hi) { i64 mid = lo + (hi - lo) / 2; if (nodes[mid] <= x) lo = mid + 1; else hi = mid; }
-  k = lo - 1;
-  if (k < 0) k = 0;
-  if (k > n_nodes - 2) k = n_nodes - 2;
+  if (hint >= 0 && hint <= last && x >= nodes[hint] && x < nodes[hint + 1]) return hint;
+  double position = (x - nodes[0]) * N->inv_step;
+  i64 j = position > 0 ? (i64) position : 0;
+  if (j > N->n_buckets) j = N->n_buckets;
+  i64 k = N->bucket[j];
+  while (k > 0 && x < nodes[k]) --k;       /* rounding of the bucket's edge */
+  while (x >= nodes[k + 1]) ++k;           /* stops at last: x < nodes[last + 1] here */
   return k;
 }
 
@@ -59,20 +55,21 @@ static void hermite(double u, double* h, double* d) {
 
 /* b_line(a), db/da, col(a): Hermite inside, linear beyond the end nodes */
 static void curve(const Tables* T, double a, i64* hint, double* b_line, double* b_slope, double* col) {
-  const i64 n = T->n_det;
-  if (a < T->a[0]) {
-    *b_line = T->b[0] + T->bs[0] * (a - T->a[0]); *b_slope = T->bs[0]; *col = T->col[0] + T->cs[0] * (a - T->a[0]);
+  const i64 n = T->det.n_nodes;
+  const double* A = T->det.nodes;
+  if (a < A[0]) {
+    *b_line = T->b[0] + T->bs[0] * (a - A[0]); *b_slope = T->bs[0]; *col = T->col[0] + T->cs[0] * (a - A[0]);
     return;
   }
-  if (a > T->a[n - 1]) {
-    *b_line = T->b[n - 1] + T->bs[n - 1] * (a - T->a[n - 1]); *b_slope = T->bs[n - 1];
-    *col = T->col[n - 1] + T->cs[n - 1] * (a - T->a[n - 1]);
+  if (a > A[n - 1]) {
+    *b_line = T->b[n - 1] + T->bs[n - 1] * (a - A[n - 1]); *b_slope = T->bs[n - 1];
+    *col = T->col[n - 1] + T->cs[n - 1] * (a - A[n - 1]);
     return;
   }
-  i64 k = find_interval(T->a, n, a, *hint);
+  i64 k = find_interval(&T->det, a, *hint);
   *hint = k;
-  double h = T->a[k + 1] - T->a[k];
-  double u = (a - T->a[k]) / h;
+  double h = A[k + 1] - A[k];
+  double u = (a - A[k]) / h;
   if (u < 0) u = 0;
   if (u > 1) u = 1;
   double w[4], dw[4];
@@ -82,12 +79,13 @@ static void curve(const Tables* T, double a, i64* hint, double* b_line, double* 
   *col = w[0] * T->col[k] + w[1] * h * T->cs[k] + w[2] * T->col[k + 1] + w[3] * h * T->cs[k + 1];
 }
 
-static double pixel_size(const Tables* T, double col) {
-  /* numpy interp over the column nodes */
-  const i64 n = T->n_det;
+static double pixel_size(const Tables* T, double col, i64 k) {
+  /* numpy interp over the column nodes; k: the interval of a, the same as col's (a increases with col) */
+  const i64 n = T->det.n_nodes;
   if (col <= T->col[0]) return T->pix[0];
   if (col >= T->col[n - 1]) return T->pix[n - 1];
-  i64 k = find_interval(T->col, n, col, 0);
+  while (k > 0 && col < T->col[k]) --k;
+  while (k < n - 2 && col >= T->col[k + 1]) ++k;
   double u = (col - T->col[k]) / (T->col[k + 1] - T->col[k]);
   return T->pix[k] + u * (T->pix[k + 1] - T->pix[k]);
 }
@@ -98,20 +96,23 @@ static void cross(const double* a, const double* b, double* out) {
   out[2] = a[0] * b[1] - a[1] * b[0];
 }
 
-/* the tabulated pose f (C, camera_from_world row-major) and its time derivative df at t */
-static void pose_at(const Tables* T, double t, i64* k_pose, double* f, double* df) {
-  i64 k = find_interval(T->times, T->n_nodes, t, *k_pose);
+/* the tabulated pose f (C, camera_from_world row-major) and its time derivative df at t: all of
+   df with ``derivative``, else its first 3 (the velocity, for the aberration) */
+static void pose_at(const Tables* T, double t, i64* k_pose, int derivative, double* f, double* df) {
+  i64 k = find_interval(&T->time, t, *k_pose);
   *k_pose = k;
-  double h = T->times[k + 1] - T->times[k];
-  double u = (t - T->times[k]) / h;
+  const double* times = T->time.nodes;
+  double h = times[k + 1] - times[k];
+  double u = (t - times[k]) / h;
   double w[4], dw[4];
   hermite(u, w, dw);
+  /* the products with h and 1 / h once per call, not once per value */
+  const double w1 = w[1] * h, w3 = w[3] * h, inv_h = 1.0 / h, d0 = dw[0] * inv_h, d2 = dw[2] * inv_h;
   const double *f0 = T->values + 12 * k, *f1 = T->values + 12 * (k + 1), *s0 = T->start + 12 * k,
                *s1 = T->end + 12 * k;
-  for (int c = 0; c < 12; ++c) {
-    f[c] = w[0] * f0[c] + w[1] * h * s0[c] + w[2] * f1[c] + w[3] * h * s1[c];
-    df[c] = (dw[0] * f0[c] + dw[2] * f1[c]) / h + dw[1] * s0[c] + dw[3] * s1[c];
-  }
+  for (int c = 0; c < 12; ++c) f[c] = w[0] * f0[c] + w1 * s0[c] + w[2] * f1[c] + w3 * s1[c];
+  const int n_df = derivative ? 12 : (T->aberration ? 3 : 0);
+  for (int c = 0; c < n_df; ++c) df[c] = d0 * f0[c] + d2 * f1[c] + dw[1] * s0[c] + dw[3] * s1[c];
 }
 
 /* g, dg/dt, p3, a, col and the range |X' - C| of one point at the pose f, df (ground_to_image.evaluate_g) */
@@ -141,7 +142,8 @@ static void evaluate_pose(const Tables* T, const double* X, const double* up, do
   }
   double v[3] = {x[0] - C[0], x[1] - C[1], x[2] - C[2]};
   double r = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-  double wv[3] = {v[0] / r, v[1] / r, v[2] / r};
+  double inv_r = 1.0 / r;
+  double wv[3] = {v[0] * inv_r, v[1] * inv_r, v[2] * inv_r};
   double wa[3] = {wv[0], wv[1], wv[2]};
   if (T->aberration) {
     double oc[3];
@@ -159,7 +161,7 @@ static void evaluate_pose(const Tables* T, const double* X, const double* up, do
   if (!derivative) return;
   const double* dM = df + 3;
   double wV = wv[0] * V[0] + wv[1] * V[1] + wv[2] * V[2];
-  double dwv[3] = {-(V[0] - wV * wv[0]) / r, -(V[1] - wV * wv[1]) / r, -(V[2] - wV * wv[2]) / r};
+  double dwv[3] = {-(V[0] - wV * wv[0]) * inv_r, -(V[1] - wV * wv[1]) * inv_r, -(V[2] - wV * wv[2]) * inv_r};
   double dd[3], dp[3];
   for (int i = 0; i < 3; ++i)
     dd[i] = dM[3 * i] * wa[0] + dM[3 * i + 1] * wa[1] + dM[3 * i + 2] * wa[2]
@@ -173,41 +175,45 @@ static void evaluate(const Tables* T, const double* X, const double* up, double 
                      i64* k_det, int derivative, double* g, double* dg, double* p3, double* a_out, double* col,
                      double* range) {
   double f[12], df[12];
-  pose_at(T, t, k_pose, f, df);
+  pose_at(T, t, k_pose, derivative, f, df);
   evaluate_pose(T, X, up, column, f, df, k_det, derivative, g, dg, p3, a_out, col, range);
 }
 
 static double sign_of(double x) { if (x != x) return x; return (x > 0) - (x < 0); }
 
 void search(i64 n, const double* xyz, const double* up, const double* column, int light_time, int aberration,
-            const double* omega, i64 n_nodes, const double* times, const double* values, const double* start,
-            const double* end, const double* basis, i64 n_det, const double* a, const double* b,
+            const double* omega, i64 n_nodes, const double* times, const i64* time_bucket, i64 n_time_buckets,
+            double time_inv_step, const double* values, const double* start, const double* end, const double* basis,
+            i64 n_det, const double* a, const i64* a_bucket, i64 n_a_buckets, double a_inv_step, const double* b,
             const double* bs, const double* col, const double* cs, const double* pix, double t_lo, double t_hi,
             double n_cols, double tol_t, double tol_px, double pos_err, double rot_err, double det_err,
             int max_iterations, double* out_t, double* out_col, signed char* out_status, double* out_residual) {
-  Tables T = {n_nodes, times, values, start, end, basis, n_det, a, b, bs, col, cs, pix, light_time, aberration, omega};
+  Tables T = {{times, n_nodes, time_bucket, n_time_buckets, time_inv_step}, values, start, end, basis,
+              {a, n_det, a_bucket, n_a_buckets, a_inv_step}, b, bs, col, cs, pix, light_time, aberration, omega};
   /* the span's ends are the same two poses for every point */
   double f_lo[12], df_lo[12], f_hi[12], df_hi[12];
   i64 k_end = 0;
-  pose_at(&T, t_lo, &k_end, f_lo, df_lo);
-  pose_at(&T, t_hi, &k_end, f_hi, df_hi);
+  pose_at(&T, t_lo, &k_end, 1, f_lo, df_lo);
+  pose_at(&T, t_hi, &k_end, 1, f_hi, df_hi);
   for (i64 i = 0; i < n; ++i) {
     const double* X = xyz + 3 * i;
     const double* U = up ? up + 3 * i : 0;
     const double colmn = column ? column[i] : 0.0;
     i64 kp = -1, kd = -1;
-    double g_lo, g_hi, p3_lo, p3_hi, dummy, a_, c_, r_;
+    double g_lo, g_hi, p3_lo, p3_hi, dummy, a_, c_, r_, r_lo, r_hi;
     out_t[i] = NAN; out_col[i] = NAN; out_residual[i] = NAN;
     if (!(X[0] == X[0] && X[1] == X[1] && X[2] == X[2])) { out_status[i] = OUTSIDE_TIME; continue; }
-    evaluate_pose(&T, X, U, colmn, f_lo, df_lo, &kd, 0, &g_lo, &dummy, &p3_lo, &a_, &c_, &r_);
-    evaluate_pose(&T, X, U, colmn, f_hi, df_hi, &kd, 0, &g_hi, &dummy, &p3_hi, &a_, &c_, &r_);
+    evaluate_pose(&T, X, U, colmn, f_lo, df_lo, &kd, 0, &g_lo, &dummy, &p3_lo, &a_, &c_, &r_lo);
+    evaluate_pose(&T, X, U, colmn, f_hi, df_hi, &kd, 0, &g_hi, &dummy, &p3_hi, &a_, &c_, &r_hi);
     if (p3_lo <= 0 && p3_hi <= 0) { out_status[i] = BEHIND; continue; }
     if (!(sign_of(g_lo) * sign_of(g_hi) <= 0) || !isfinite(g_lo) || !isfinite(g_hi)) {
       out_status[i] = OUTSIDE_TIME;
       continue;
     }
     double a_t = t_lo, b_t = t_hi, a_g = g_lo, b_g = g_hi;
-    double cur = b_g != a_g ? a_t - a_g * (b_t - a_t) / (b_g - a_g) : 0.5 * (a_t + b_t);
+    /* regula falsi on the unnormalised r g (linear in C(t) for a fixed attitude) */
+    double a_w = a_g * r_lo, b_w = b_g * r_hi;
+    double cur = b_w != a_w ? a_t - a_w * (b_t - a_t) / (b_w - a_w) : 0.5 * (a_t + b_t);
     if (!(cur == cur)) cur = 0.5 * (t_lo + t_hi);
     if (cur < t_lo) cur = t_lo;
     if (cur > t_hi) cur = t_hi;
@@ -226,7 +232,7 @@ void search(i64 n, const double* xyz, const double* up, const double* column, in
     if (!(found == found)) { out_status[i] = NOT_CONVERGED; continue; }
     double g, p3, column_px, range;
     evaluate(&T, X, U, colmn, found, &kp, &kd, 0, &g, &dummy, &p3, &a_, &column_px, &range);
-    double residual = (fabs(g / p3) + pos_err / range + rot_err) / pixel_size(&T, column_px) + det_err;
+    double residual = (fabs(g / p3) + pos_err / range + rot_err) / pixel_size(&T, column_px, kd) + det_err;
     signed char st = OK;
     if (column_px < -0.5 || column_px > n_cols - 0.5) st = OUTSIDE_DETECTOR;
     if (!(residual <= tol_px)) st = NOT_CONVERGED;

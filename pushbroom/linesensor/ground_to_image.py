@@ -18,8 +18,9 @@ certified pose and detector tables:
 
 1. g at both ends of the searched span (the image's rows within the trajectory): no sign
    change -> ``outside_time`` (``behind`` when p3 <= 0 at both ends);
-2. safeguarded Newton iterations from the regula falsi start, the bracket kept with the sign of
-   g and bisection where a step leaves it, until the step is below ``time_tolerance_s``;
+2. safeguarded Newton iterations from the regula falsi start on the unnormalised |X' - C| g
+   (linear in the position for a fixed attitude), the bracket kept with the sign of g and
+   bisection where a step leaves it, until the step is below ``time_tolerance_s``;
 3. at the root: p3 <= 0 -> ``behind``; col outside -0.5 .. n_cols - 0.5 -> ``outside_detector``;
    otherwise the result is *verified*: the residual |g / p3| in pixels plus the tables'
    certified deviation from the exact model, (dC / |X - C| + dM) / pixel + detector error,
@@ -122,8 +123,8 @@ def search_numpy(pose_table, detector, xyz, corr: PointCorrections, span, n_cols
     n = len(xyz)
     t_lo, t_hi = span
     every = np.arange(n)
-    g_lo, _, p3_lo, *_ = evaluate_g(pose_table, detector, xyz, corr, np.full(n, t_lo), every, derivative=False)
-    g_hi, _, p3_hi, *_ = evaluate_g(pose_table, detector, xyz, corr, np.full(n, t_hi), every, derivative=False)
+    g_lo, _, p3_lo, _, _, r_lo = evaluate_g(pose_table, detector, xyz, corr, np.full(n, t_lo), every, derivative=False)
+    g_hi, _, p3_hi, _, _, r_hi = evaluate_g(pose_table, detector, xyz, corr, np.full(n, t_hi), every, derivative=False)
     status = np.full(n, NOT_CONVERGED, dtype=np.int8)
     behind = (p3_lo <= 0) & (p3_hi <= 0)
     bracketed = (np.sign(g_lo) * np.sign(g_hi) <= 0) & np.isfinite(g_lo) & np.isfinite(g_hi)
@@ -134,8 +135,12 @@ def search_numpy(pose_table, detector, xyz, corr: PointCorrections, span, n_cols
     a_t, b_t = np.full(len(active), t_lo), np.full(len(active), t_hi)
     a_g = g_lo[active]
     b_g = g_hi[active]
+    # the start: regula falsi on r g, the unnormalised form (linear in C(t) for a fixed attitude,
+    # where g, divided by the range, is not): some 40 rows from the root instead of 1200 on an
+    # aircraft's 20-second strip
+    a_w, b_w = a_g * r_lo[active], b_g * r_hi[active]
     with np.errstate(divide="ignore", invalid="ignore"):
-        cur = np.where(b_g != a_g, a_t - a_g * (b_t - a_t) / (b_g - a_g), 0.5 * (a_t + b_t))
+        cur = np.where(b_w != a_w, a_t - a_w * (b_t - a_t) / (b_w - a_w), 0.5 * (a_t + b_t))
     cur = np.clip(np.nan_to_num(cur, nan=0.5 * (t_lo + t_hi)), t_lo, t_hi)
     for _ in range(max_iterations):
         if len(active) == 0:
@@ -182,9 +187,26 @@ def _kernel():
 
     global _ARGTYPES
     if _ARGTYPES is None:
-        _ARGTYPES = [I64, PTR, PTR, PTR, INT, INT, PTR, I64, PTR, PTR, PTR, PTR, PTR, I64, PTR, PTR, PTR, PTR, PTR,
-                     PTR, DBL, DBL, DBL, DBL, DBL, DBL, DBL, DBL, INT, PTR, PTR, PTR, PTR]
+        _ARGTYPES = [I64, PTR, PTR, PTR, INT, INT, PTR, I64, PTR, PTR, I64, DBL, PTR, PTR, PTR, PTR, I64, PTR, PTR, I64,
+                     DBL, PTR, PTR, PTR, PTR, PTR, DBL, DBL, DBL, DBL, DBL, DBL, DBL, DBL, INT, PTR, PTR, PTR, PTR]
     return load_kernel(_SOURCE.read_text(), "linesensor_ground_to_image", "search", _ARGTYPES)
+
+
+def _buckets(table, name: str, nodes):
+    """The bucket index of ``nodes`` (cached on ``table``): for j = 0 .. m, the interval holding
+    nodes[0] + j * step, with m = 2 x the intervals, so that the compiled search finds any
+    value's interval in a lookup and a step or two."""
+    cached = getattr(table, "_buckets", {}).get(name)
+    if cached is not None and cached[0] is nodes:
+        return cached[1:]
+    count = 2 * (len(nodes) - 1)
+    step = (nodes[-1] - nodes[0]) / count
+    edges = nodes[0] + step * np.arange(count + 1)
+    bucket = np.ascontiguousarray(np.clip(np.searchsorted(nodes, edges, side="right") - 1, 0, len(nodes) - 2),
+                                  dtype=np.int64)
+    entry = (bucket, count, 1.0 / step)
+    table.__dict__.setdefault("_buckets", {})[name] = (nodes,) + entry
+    return entry
 
 
 def compiled_available() -> bool:
@@ -214,10 +236,13 @@ def search(pose_table, detector, xyz, corr: PointCorrections, span, n_cols: int,
     out_t, out_col, out_residual = np.empty(n), np.empty(n), np.empty(n)
     status = np.empty(n, dtype=np.int8)
     pointer = lambda a: None if a is None else a.ctypes.data  # noqa: E731
+    time_bucket, n_time_buckets, time_inv_step = _buckets(pose_table, "times", pose_table.times)
+    a_bucket, n_a_buckets, a_inv_step = _buckets(detector, "a", detector.a)
     kernel(n, xyz.ctypes.data, pointer(up), pointer(column), int(corr.light_time), int(corr.aberration),
-           omega.ctypes.data, len(pose_table.times), pose_table.times.ctypes.data, pose_table.values.ctypes.data,
-           pose_table.slopes_start.ctypes.data, pose_table.slopes_end.ctypes.data, basis.ctypes.data,
-           len(detector.a), detector.a.ctypes.data, detector.b.ctypes.data, detector.b_slope.ctypes.data,
+           omega.ctypes.data, len(pose_table.times), pose_table.times.ctypes.data, time_bucket.ctypes.data,
+           n_time_buckets, time_inv_step, pose_table.values.ctypes.data, pose_table.slopes_start.ctypes.data,
+           pose_table.slopes_end.ctypes.data, basis.ctypes.data, len(detector.a), detector.a.ctypes.data,
+           a_bucket.ctypes.data, n_a_buckets, a_inv_step, detector.b.ctypes.data, detector.b_slope.ctypes.data,
            detector.col.ctypes.data, detector.col_slope.ctypes.data, detector.pixel_size.ctypes.data,
            float(span[0]), float(span[1]), float(n_cols), float(time_tolerance_s), float(tolerance_px),
            float(pose_table.position_error_m), float(pose_table.rotation_error_rad), float(detector.error_px),
