@@ -195,14 +195,11 @@ def _from_model_file(path, args) -> FitSource:
 
 def _metadata_heights_of_model_file(path):
     """The default heights of the metadata a ``type = "satellite"`` model file names."""
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # Python < 3.11
-        import tomli as tomllib
+    from ..project.toml_file import load_toml
     from ..satellite import read_satellite_metadata
 
     # the loader has validated the file and found the metadata
-    metadata = read_satellite_metadata(Path(path).parent / tomllib.loads(Path(path).read_text("utf-8"))["metadata"])
+    metadata = read_satellite_metadata(Path(path).parent / load_toml(path)["metadata"])
     return _metadata_heights(metadata)
 
 

@@ -17,8 +17,10 @@ import numpy as np
 from frame.bundle import BundleResult
 
 from ..geodesy.block_frame import coordinate_format, eo_to_user, points_to_user
+from .satellite_outputs import satellite_counts, satellite_files, satellite_report, satellite_text, with_satellite_rows
+from .toml_file import toml_text
 
-__all__ = ["report_dict", "result_files"]
+__all__ = ["report_dict", "result_files", "camera_toml_table", "toml_number"]
 
 
 def _number(value, digits: int = 6):
@@ -39,6 +41,7 @@ def report_dict(result: BundleResult) -> dict:
             "max_abs": {a: _number(v) for a, v in t["max_abs"].items()},
         }
 
+    satellite_images, satellite_observations = satellite_counts(result)
     return {
         "format": 1,
         "converged": bool(result.converged),
@@ -47,9 +50,9 @@ def report_dict(result: BundleResult) -> dict:
         "sigma0": _number(result.sigma0, 4),
         "redundancy": int(result.redundancy),
         "counts": {
-            "images": int(len(block.images)),
+            "images": int(len(block.images)) + satellite_images,
             "points": int(len(bundle.point_ids) - len(result.dropped_points)),
-            "image_observations": int(np.sum(result.observation_active)),
+            "image_observations": int(np.sum(result.observation_active)) + satellite_observations,
             "control_points": int(len(bundle.control_index)),
             "check_points": int(len(bundle.check_index)),
         },
@@ -61,6 +64,7 @@ def report_dict(result: BundleResult) -> dict:
         ],
         **({"self_calibration": _self_calibration_json(result)} if result.self_calibration else {}),
         **({"excluded_points": excluded_points(result)} if excluded_points(result) else {}),
+        **satellite_report(result),
     }
 
 
@@ -174,65 +178,71 @@ def points_csv(result: BundleResult) -> str:
 
 
 def residuals_csv(result: BundleResult) -> str:
-    group = result.bundle.problem.group("image_points")
-    v = np.where(result.observation_active[:, None], result.residuals_px, np.nan)
-    cols = [list(group.labels["point"]), list(group.labels["image"]), v[:, 0].tolist(), v[:, 1].tolist()]
+    """Residuals of every image observation: frame images, then satellite images."""
+    names = [g.name for g in result.bundle.problem.residual_groups]
     header = ["point", "image", "v_col", "v_row"]
     formats = ["s", "s", "%.4f", "%.4f"]
-    if result.snooping and result.w is not None and result.redundancy_numbers is not None:
-        # One w and one redundancy per image point: its larger |w| component, its mean redundancy.
-        w = result.w[np.arange(len(result.w)), np.nanargmax(np.abs(np.nan_to_num(result.w, nan=0.0)), axis=1)]
-        cols += [np.where(result.observation_active, w, np.nan).tolist(), result.redundancy_numbers.mean(axis=1).tolist()]
+    snooping = result.snooping and (result.w is not None or "image_points" not in names)
+    if snooping:
         header += ["w", "redundancy"]
         formats += ["%.3f", "%.4f"]
     if result.robust_weights is not None:
-        cols.append(result.robust_weights.tolist())
         header.append("weight")
         formats.append("%.4f")
-    return _csv(header, cols, formats)
+    cols = [[] for _ in header]
+    if "image_points" in names:
+        group = result.bundle.problem.group("image_points")
+        v = np.where(result.observation_active[:, None], result.residuals_px, np.nan)
+        cols = [list(group.labels["point"]), list(group.labels["image"]), v[:, 0].tolist(), v[:, 1].tolist()]
+        if snooping:
+            if result.w is not None and result.redundancy_numbers is not None:
+                # One w and one redundancy per image point: its larger |w| component, its mean redundancy.
+                w = result.w[np.arange(len(result.w)), np.nanargmax(np.abs(np.nan_to_num(result.w, nan=0.0)), axis=1)]
+                cols += [np.where(result.observation_active, w, np.nan).tolist(),
+                         result.redundancy_numbers.mean(axis=1).tolist()]
+            else:
+                cols += [[np.nan] * len(v), [np.nan] * len(v)]
+        if result.robust_weights is not None:
+            cols.append(result.robust_weights.tolist())
+    return _csv(header, with_satellite_rows(result, header, cols), formats)
 
 
 def cameras_toml(result: BundleResult) -> str:
-    lines = ["# adjusted interior orientation (mm); sigmas 0 where fixed", ""]
+    """``cameras.toml``: the adjusted interior orientation of every camera, in the keys of ``project.toml``."""
+    tables = []
     for i, camera_id in enumerate(result.bundle.camera_ids):
-        f, x0, y0 = result.interior[i]
-        sf, sx0, sy0 = result.interior_sigma[i]
         spec = result.bundle.block.cameras[camera_id]
-        lines += [
-            "[[cameras]]",
-            f'id = "{camera_id}"',
-            'type = "frame"',
-            f"focal_length = {f:.6f}",
-            f"focal_length_sigma = {_toml_number(sf)}",
-            f"principal_point = [{x0:.6f}, {y0:.6f}]",
-            f"principal_point_sigma = [{_toml_number(sx0)}, {_toml_number(sy0)}]",
-            f"pixel_size = {spec.pixel_size_mm}",
-            f"width = {spec.width}",
-            f"height = {spec.height}",
-            f'self_calibration = "{spec.self_calibration}"',
-        ]
         analysis = next((a for a in result.self_calibration if a["camera"] == camera_id), None)
-        if analysis is not None:
-            if analysis["degree"] is not None:
-                lines.append(f"self_calibration_degree = {analysis['degree']}")
-            lines += ["", "  [cameras.self_calibration_values]   # conventional units, see docs/self-calibration.md"]
-            lines += [f"  {_toml_key(p['name'])} = {p['value']!r}" for p in analysis["parameters"]]
-            lines += ["", "  [cameras.self_calibration_sigma]    # posterior sigmas; 0 where fixed"]
-            lines += [f"  {_toml_key(p['name'])} = {_toml_sigma(p['sigma'])}" for p in analysis["parameters"]]
-        lines.append("")
-    return "\n".join(lines)
+        tables.append(camera_toml_table(camera_id, spec, result.interior[i], result.interior_sigma[i],
+                                        spec.self_calibration, analysis))
+    return toml_text({"cameras": tables}, "adjusted interior orientation (mm); sigmas 0 where fixed\n"
+                                          "self-calibration values in conventional units, see docs/self-calibration.md")
 
 
-def _toml_key(name: str) -> str:
-    return name if all(ch.isalnum() or ch in "_-" for ch in name) else json.dumps(name)
+def camera_toml_table(camera_id: str, spec, interior, interior_sigma, self_calibration: str = "none",
+                      analysis: dict | None = None) -> dict:
+    """One ``[[cameras]]`` table of ``cameras.toml``.
+
+    ``interior`` and ``interior_sigma`` are (focal_length, x0, y0) and their posterior sigmas in mm
+    (written to 6 decimals, ``nan`` where undetermined); ``analysis`` (the self-calibration analysis
+    of the camera, or None) adds the set's degree, its adjusted values and posterior sigmas.
+    """
+    f, x0, y0 = (toml_number(v) for v in interior)
+    sf, sx0, sy0 = (toml_number(v) for v in interior_sigma)
+    table = {"id": camera_id, "type": "frame", "focal_length": f, "focal_length_sigma": sf,
+             "principal_point": [x0, y0], "principal_point_sigma": [sx0, sy0], "pixel_size": spec.pixel_size_mm,
+             "width": spec.width, "height": spec.height, "self_calibration": self_calibration}
+    if analysis is not None:
+        table["self_calibration_degree"] = analysis["degree"]  # None (no degree) is left out
+        table["self_calibration_values"] = {p["name"]: float(p["value"]) for p in analysis["parameters"]}
+        table["self_calibration_sigma"] = {p["name"]: float("nan") if p["sigma"] is None else float(p["sigma"])
+                                           for p in analysis["parameters"]}
+    return table
 
 
-def _toml_sigma(value) -> str:
-    return "nan" if value is None else repr(float(value))
-
-
-def _toml_number(value) -> str:
-    return f"{value:.6f}" if np.isfinite(value) else "nan"
+def toml_number(value, decimals: int = 6) -> float:
+    """A value of cameras.toml: 6 decimals (far below any sigma in mm), ``nan`` where undetermined."""
+    return round(float(value), decimals) if np.isfinite(value) else float("nan")
 
 
 #: What a report for a person writes for a value report.json holds as null.
@@ -315,7 +325,9 @@ def report_text(result: BundleResult, report: dict) -> str:
     out.write(summary_text(result.summary, report))
     out.write(excluded_points_text(result))
     out.write(ground_differences_text(report))
-    out.write("\n  Interior orientation (mm)\n")
+    out.write(satellite_text(result))
+    if b.camera_ids:
+        out.write("\n  Interior orientation (mm)\n")
     for i, camera_id in enumerate(b.camera_ids):
         f, x0, y0 = result.interior[i]
         sf, sx0, sy0 = result.interior_sigma[i]
@@ -373,4 +385,5 @@ def result_files(result: BundleResult) -> dict:
         "points.csv": points_csv(result),
         "residuals.csv": residuals_csv(result),
         "cameras.toml": cameras_toml(result),
+        **satellite_files(result),
     }

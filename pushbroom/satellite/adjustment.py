@@ -125,6 +125,8 @@ class SatelliteImagesComponent(ImageComponent):
             raise InputError(f"satellite images: expected a block whose points are on the Earth (an east-north-up or "
                              f"ECEF computation frame of a real crs), found computation frame {kind!r}")
         self.frame = computation_frame
+        #: fit options of RPC00B exports that are not exact (:func:`pushbroom.rpc.correction.corrected_rpc`)
+        self.rpc_export_options = {}
         self.rotation = np.asarray(computation_frame.frame_from_ecef, dtype=float)  # R_fe
         self.origin = np.asarray(computation_frame.origin_ecef_m, dtype=float)      # o
         self.images = []
@@ -162,6 +164,9 @@ class SatelliteImagesComponent(ImageComponent):
         self.counts = counts
 
     def _check_body(self, model, image_id):
+        if not model.body.is_earth:
+            raise InputError(f"satellite image {image_id!r}: its model images {model.body.name!r}; the satellite images "
+                             "of a block are images of the Earth (their ground points are in the project's crs)")
         body = model.body.ellipsoid
         ours = getattr(self.frame, "ellipsoid", None)
         if body is None or ours is None or abs(body.a_m - ours.a_m) > 1.0 or abs(body.b_m - ours.b_m) > 1.0:
@@ -222,14 +227,12 @@ class SatelliteImagesComponent(ImageComponent):
             return origin, direction, np.linalg.norm(step[0] - step[1], axis=1)
         rpc = image.model
         h = rpc.height_off + np.array([0.5, -0.5]) * abs(rpc.height_scale)
+        # A pixel the RPC cannot localise (a fitted RPC with a pole nearby) has no ray: nan, and the
+        # intersection leaves it out (its point then needs other rays, or control coordinates).
         ends = []
         for height in h:
             lon, lat, ok = rpc.localize(col, row, np.full(col.shape, height))
-            if not np.all(ok):
-                i = int(np.flatnonzero(~ok)[0])
-                raise NotSolvableError(f"satellite image {image.id!r}: its RPC cannot localize the image point of "
-                                       f"{str(point_ids[i])!r} at ({col[i]:g}, {row[i]:g}) at h = {height:g} m")
-            ends.append(ecef_from_geodetic(lon, lat, np.full(col.shape, height)))
+            ends.append(np.where(ok[:, None], ecef_from_geodetic(lon, lat, np.full(col.shape, height)), np.nan))
         lon, lat, ok = rpc.localize(col + 1.0, row, np.full(col.shape, h[1]))
         ground_step = np.where(ok, np.linalg.norm(ecef_from_geodetic(lon, lat, np.full(col.shape, h[1])) - ends[1], axis=1),
                                np.nan)
@@ -266,6 +269,22 @@ class SatelliteImagesComponent(ImageComponent):
             problem.add_residual_group(ResidualGroup(
                 name, kind, [set_name, "points"], [nodes, self.point_index[rows]], data, sigma,
                 labels={k: v[rows] for k, v in labels.items()}, robust=True))
+
+    def check_datum(self, problem, control, own, others):
+        """Satellite images need control points when nothing else places the block.
+
+        Their orbits give the block its scale and orientation, but the corrections of every
+        image and a common shift of the ground are one defect: without GNSS positions of other
+        images, at least one control point with X and Y and one with Z.  Weaker geometries (one
+        control point for the attitude of a single image) are left to the rank check of the
+        normal equations.
+        """
+        if others or (len(control.plan) >= 1 and len(control.height) >= 1):
+            return
+        raise NotSolvableError(
+            f"the datum of the block is not fixed: satellite images need at least one control point with X and Y "
+            f"and one with Z (role = control with sigmas in ground_points.csv); found {len(control.plan)} with X and "
+            f"Y, {len(control.height)} with Z")
 
     # -- data of the observations ---------------------------------------------------------------
     def _rpc_data(self, rows):
@@ -424,7 +443,7 @@ class SatelliteImagesComponent(ImageComponent):
             sigma = s0 * np.sqrt(np.maximum(np.diag(block), 0.0))
         sigma = np.where(pset.free[image.node], sigma, 0.0)
         if image.kind == "rpc":
-            refined, fit_error = corrected_rpc(image.model, values)
+            refined, fit_error = corrected_rpc(image.model, values, **self.rpc_export_options)
             return SatelliteImageResult(image.id, image.sensor_id, image.kind, image.correction, RPC_CORRECTION_NAMES,
                                         values, sigma, pset.free[image.node].copy(), refined, refined, fit_error)
         from ..georef.adapters import SatelliteSensor
