@@ -179,9 +179,39 @@ static void evaluate(const Tables* T, const double* X, const double* up, double 
   evaluate_pose(T, X, up, column, f, df, k_det, derivative, g, dg, p3, a_out, col, range);
 }
 
+/* The refraction terms at a point X (PointCorrections.at_points, the twin of geodesy's
+   geodetic_from_ecef): the ellipsoid normal of its geodetic latitude, by the same fixed-point
+   iteration from Bowring's parametric latitude with (cos, sin) pairs for the angles, and the
+   column K_gd p(h) / g of the ICAO standard pressure at its height (corrections.py).
+   constants: a, e^2, K_gd / g, the lowest height of the atmosphere. */
+static void refraction_terms(const double* X, const double* constants, double* up, double* column) {
+  const double a = constants[0], e2 = constants[1], b = a * sqrt(1.0 - e2), ep2 = e2 / (1.0 - e2);
+  const double x = X[0], y = X[1], z = X[2];
+  const double p = sqrt(x * x + y * y);
+  double n = sqrt((b * p) * (b * p) + (a * z) * (a * z));
+  const double cb = b * p / n, sb = a * z / n;
+  double c = p - e2 * a * cb * cb * cb, s = z + ep2 * b * sb * sb * sb;
+  n = sqrt(c * c + s * s);
+  c /= n; s /= n;
+  for (int k = 0; k < 5; ++k) {
+    const double N = a / sqrt(1.0 - e2 * s * s);
+    s = z + e2 * N * s;
+    n = sqrt(p * p + s * s);
+    c = p / n; s /= n;
+  }
+  const double N = a / sqrt(1.0 - e2 * s * s);
+  double h = fabs(c) > 0.1 ? p / c - N : z / s - N * (1.0 - e2);
+  up[0] = p > 0 ? c * x / p : c; up[1] = p > 0 ? c * y / p : 0.0; up[2] = s;
+  if (h < constants[3]) h = constants[3];
+  double base = 1.0 - 2.25577e-5 * h;
+  if (base < 1e-6) base = 1e-6;
+  *column = constants[2] * 101325.0 * pow(base, 5.25588);
+}
+
 static double sign_of(double x) { if (x != x) return x; return (x > 0) - (x < 0); }
 
-void search(i64 n, const double* xyz, const double* up, const double* column, int light_time, int aberration,
+void search(i64 n, const double* xyz, const double* up, const double* column, const double* refraction,
+            int light_time, int aberration,
             const double* omega, i64 n_nodes, const double* times, const i64* time_bucket, i64 n_time_buckets,
             double time_inv_step, const double* values, const double* start, const double* end, const double* basis,
             i64 n_det, const double* a, const i64* a_bucket, i64 n_a_buckets, double a_inv_step, const double* b,
@@ -198,11 +228,13 @@ void search(i64 n, const double* xyz, const double* up, const double* column, in
   for (i64 i = 0; i < n; ++i) {
     const double* X = xyz + 3 * i;
     const double* U = up ? up + 3 * i : 0;
-    const double colmn = column ? column[i] : 0.0;
+    double colmn = column ? column[i] : 0.0;
     i64 kp = -1, kd = -1;
     double g_lo, g_hi, p3_lo, p3_hi, dummy, a_, c_, r_, r_lo, r_hi;
     out_t[i] = NAN; out_col[i] = NAN; out_residual[i] = NAN;
     if (!(X[0] == X[0] && X[1] == X[1] && X[2] == X[2])) { out_status[i] = OUTSIDE_TIME; continue; }
+    double up_here[3];
+    if (refraction) { refraction_terms(X, refraction, up_here, &colmn); U = up_here; }
     evaluate_pose(&T, X, U, colmn, f_lo, df_lo, &kd, 0, &g_lo, &dummy, &p3_lo, &a_, &c_, &r_lo);
     evaluate_pose(&T, X, U, colmn, f_hi, df_hi, &kd, 0, &g_hi, &dummy, &p3_hi, &a_, &c_, &r_hi);
     if (p3_lo <= 0 && p3_hi <= 0) { out_status[i] = BEHIND; continue; }

@@ -34,12 +34,13 @@ is available and as the vectorised numpy form below otherwise; both evaluate the
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from .corrections import SPEED_OF_LIGHT_M_S
+from .corrections import (GLADSTONE_DALE_M3_KG, LOWEST_ATMOSPHERE_HEIGHT_M, SPEED_OF_LIGHT_M_S,
+                          STANDARD_GRAVITY_M_S2, refraction_column_m)
 from .status import BEHIND, NOT_CONVERGED, OK, OUTSIDE_DETECTOR, OUTSIDE_TIME
 
 __all__ = ["PointCorrections", "SearchResult", "search", "search_numpy", "compiled_available"]
@@ -51,6 +52,10 @@ class PointCorrections:
 
     up : (n, 3) ellipsoid normals at the points and ``column`` (n,) K_gd p(h) / g for refraction
     (None without it); ``light_time``, ``aberration`` flags; ``omega`` the body's spin (3,).
+    ``refraction_ellipsoid``: refraction on this ellipsoid with ``up`` and ``column`` not given;
+    the search computes them at the points (:meth:`at_points`; the compiled search point by
+    point, which spares the batch's geodetic conversion in numpy, a third of a satellite
+    image's time).
     """
 
     up: np.ndarray | None
@@ -58,6 +63,19 @@ class PointCorrections:
     light_time: bool
     aberration: bool
     omega: np.ndarray
+    refraction_ellipsoid: object = None
+
+    def at_points(self, xyz) -> "PointCorrections":
+        """These corrections with ``up`` and ``column`` computed at the points ``xyz`` (n, 3), where
+        ``refraction_ellipsoid`` asks for them: the normal of the point's geodetic latitude and
+        the refraction column of its height (:func:`.corrections.refraction_column_m`)."""
+        if self.refraction_ellipsoid is None or self.up is not None:
+            return self
+        from ..geodesy.crs import enu_from_ecef_rotation, geodetic_from_ecef
+
+        lon, lat, h = geodetic_from_ecef(xyz, self.refraction_ellipsoid)
+        return replace(self, up=np.ascontiguousarray(enu_from_ecef_rotation(lon, lat)[:, 2, :]),
+                       column=refraction_column_m(h))
 
 
 @dataclass
@@ -120,6 +138,7 @@ def evaluate_g(pose_table, detector, xyz, corr: PointCorrections, t, idx, deriva
 def search_numpy(pose_table, detector, xyz, corr: PointCorrections, span, n_cols: int, time_tolerance_s: float,
                  tolerance_px: float, max_iterations: int = 60) -> SearchResult:
     """The search of the module docstring, vectorised over the points still iterating."""
+    corr = corr.at_points(xyz)
     n = len(xyz)
     t_lo, t_hi = span
     every = np.arange(n)
@@ -187,8 +206,8 @@ def _kernel():
 
     global _ARGTYPES
     if _ARGTYPES is None:
-        _ARGTYPES = [I64, PTR, PTR, PTR, INT, INT, PTR, I64, PTR, PTR, I64, DBL, PTR, PTR, PTR, PTR, I64, PTR, PTR, I64,
-                     DBL, PTR, PTR, PTR, PTR, PTR, DBL, DBL, DBL, DBL, DBL, DBL, DBL, DBL, INT, PTR, PTR, PTR, PTR]
+        _ARGTYPES = [I64, PTR, PTR, PTR, PTR, INT, INT, PTR, I64, PTR, PTR, I64, DBL, PTR, PTR, PTR, PTR, I64, PTR, PTR,
+                     I64, DBL, PTR, PTR, PTR, PTR, PTR, DBL, DBL, DBL, DBL, DBL, DBL, DBL, DBL, INT, PTR, PTR, PTR, PTR]
     return load_kernel(_SOURCE.read_text(), "linesensor_ground_to_image", "search", _ARGTYPES)
 
 
@@ -231,6 +250,11 @@ def search(pose_table, detector, xyz, corr: PointCorrections, span, n_cols: int,
     xyz = np.ascontiguousarray(xyz, dtype=np.float64)
     up = None if corr.up is None else np.ascontiguousarray(corr.up, dtype=np.float64)
     column = None if corr.column is None else np.ascontiguousarray(corr.column, dtype=np.float64)
+    refraction = None  # the constants of the refraction terms the kernel computes point by point
+    if corr.refraction_ellipsoid is not None and up is None:
+        ellipsoid = corr.refraction_ellipsoid
+        refraction = np.array([ellipsoid.a_m, ellipsoid.e2, GLADSTONE_DALE_M3_KG / STANDARD_GRAVITY_M_S2,
+                               LOWEST_ATMOSPHERE_HEIGHT_M])
     omega = np.ascontiguousarray(corr.omega, dtype=np.float64)
     basis = np.ascontiguousarray(detector.basis, dtype=np.float64)
     out_t, out_col, out_residual = np.empty(n), np.empty(n), np.empty(n)
@@ -238,7 +262,8 @@ def search(pose_table, detector, xyz, corr: PointCorrections, span, n_cols: int,
     pointer = lambda a: None if a is None else a.ctypes.data  # noqa: E731
     time_bucket, n_time_buckets, time_inv_step = _buckets(pose_table, "times", pose_table.times)
     a_bucket, n_a_buckets, a_inv_step = _buckets(detector, "a", detector.a)
-    kernel(n, xyz.ctypes.data, pointer(up), pointer(column), int(corr.light_time), int(corr.aberration),
+    kernel(n, xyz.ctypes.data, pointer(up), pointer(column), pointer(refraction), int(corr.light_time),
+           int(corr.aberration),
            omega.ctypes.data, len(pose_table.times), pose_table.times.ctypes.data, time_bucket.ctypes.data,
            n_time_buckets, time_inv_step, pose_table.values.ctypes.data, pose_table.slopes_start.ctypes.data,
            pose_table.slopes_end.ctypes.data, basis.ctypes.data, len(detector.a), detector.a.ctypes.data,

@@ -28,10 +28,8 @@ import numpy as np
 
 from frame.errors import InputError
 
-from ..geodesy.crs import enu_from_ecef_rotation, geodetic_from_ecef
 from .body import LOCAL, Body
-from .corrections import (SPEED_OF_LIGHT_M_S, Corrections, refraction_column_m, refraction_displacement_m,
-                          true_from_apparent, zenith_and_toward)
+from .corrections import SPEED_OF_LIGHT_M_S, Corrections, refraction_displacement_m, true_from_apparent, zenith_and_toward
 from .datation import LineDatation
 from .ground_to_image import PointCorrections, search
 from .status import BEHIND, MISSED, OK, OUTSIDE_DETECTOR, OUTSIDE_TIME
@@ -260,14 +258,11 @@ class LineSensorModel:
         return LocalizationResult(xyz, status)
 
     # -- project ----------------------------------------------------------------------------
-    def _point_corrections(self, xyz) -> PointCorrections:
-        up = column = None
-        if self.corrections.refraction:
-            lon, lat, h = geodetic_from_ecef(xyz, self.body.ellipsoid)
-            up = np.ascontiguousarray(enu_from_ecef_rotation(lon, lat)[:, 2, :])
-            column = refraction_column_m(h)
-        return PointCorrections(up, column, self.corrections.light_time, self.corrections.aberration,
-                                self.body.angular_velocity)
+    def _point_corrections(self) -> PointCorrections:
+        # refraction's per-point terms are computed by the search (the compiled one point by point)
+        return PointCorrections(None, None, self.corrections.light_time, self.corrections.aberration,
+                                self.body.angular_velocity,
+                                self.body.ellipsoid if self.corrections.refraction else None)
 
     def project(self, xyz, compiled: bool | None = None, max_iterations: int = 60,
                 extrapolate: bool = False) -> ProjectionResult:
@@ -300,7 +295,7 @@ class LineSensorModel:
             scale = max(abs(span[0]), abs(span[1]), 1.0)
             # a Newton step of 1e-7 rows leaves an error far below it (the next step would be ~1e-12)
             tolerance_t = max(1e-7 * period, 8 * np.finfo(float).eps * scale)
-            found = search(self.pose_table, self.detector_table, points, self._point_corrections(points), span,
+            found = search(self.pose_table, self.detector_table, points, self._point_corrections(), span,
                            self.n_cols, tolerance_t, self.tolerance_px, max_iterations, compiled=compiled)
             status[idx], time_s[idx], col[idx], residual[idx] = found.status, found.time_s, found.col, found.residual_px
             verified = np.isfinite(time_s)
