@@ -123,19 +123,22 @@ static void evaluate_pose(const Tables* T, const double* X, const double* up, do
   const double* M = f + 3;
   const double* V = df;
   double x[3] = {X[0], X[1], X[2]};
+  double range0 = -1.0;  /* |X - C|, once for both corrections */
   if (up) {
     double los[3] = {C[0] - x[0], C[1] - x[1], C[2] - x[2]};
-    double n = sqrt(los[0] * los[0] + los[1] * los[1] + los[2] * los[2]);
-    los[0] /= n; los[1] /= n; los[2] /= n;
+    range0 = sqrt(los[0] * los[0] + los[1] * los[1] + los[2] * los[2]);
+    const double inv = 1.0 / range0;
+    los[0] *= inv; los[1] *= inv; los[2] *= inv;
     double cz = los[0] * up[0] + los[1] * up[1] + los[2] * up[2];
     double hor[3] = {los[0] - cz * up[0], los[1] - cz * up[1], los[2] - cz * up[2]};
-    double sz = sqrt(hor[0] * hor[0] + hor[1] * hor[1] + hor[2] * hor[2]);
-    double delta = sz > 0 ? column / (cz * cz * cz) : 0.0;
+    /* |hor| = sin z > 0: its square says it without a square root */
+    double delta = hor[0] * hor[0] + hor[1] * hor[1] + hor[2] * hor[2] > 0 ? column / (cz * cz * cz) : 0.0;
     x[0] -= delta * hor[0]; x[1] -= delta * hor[1]; x[2] -= delta * hor[2];
   }
   if (T->light_time) {
     double v0[3] = {X[0] - C[0], X[1] - C[1], X[2] - C[2]};
-    double tau = sqrt(v0[0] * v0[0] + v0[1] * v0[1] + v0[2] * v0[2]) / SPEED_OF_LIGHT;
+    if (range0 < 0) range0 = sqrt(v0[0] * v0[0] + v0[1] * v0[1] + v0[2] * v0[2]);
+    double tau = range0 / SPEED_OF_LIGHT;
     double ox[3];
     cross(T->omega, X, ox);
     x[0] -= ox[0] * tau; x[1] -= ox[1] * tau; x[2] -= ox[2] * tau;
@@ -193,11 +196,12 @@ static void refraction_terms(const double* X, const double* constants, double* u
   double c = p - e2 * a * cb * cb * cb, s = z + ep2 * b * sb * sb * sb;
   n = sqrt(c * c + s * s);
   c /= n; s /= n;
-  for (int k = 0; k < 5; ++k) {
-    const double N = a / sqrt(1.0 - e2 * s * s);
+  for (int k = 0; k < 5; ++k) {  /* five passes at most, as geodetic_from_ecef; fewer once converged */
+    const double N = a / sqrt(1.0 - e2 * s * s), s_before = s;
     s = z + e2 * N * s;
     n = sqrt(p * p + s * s);
     c = p / n; s /= n;
+    if (s == s_before) break;
   }
   const double N = a / sqrt(1.0 - e2 * s * s);
   double h = fabs(c) > 0.1 ? p / c - N : z / s - N * (1.0 - e2);
