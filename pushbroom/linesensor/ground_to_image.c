@@ -27,6 +27,8 @@ typedef struct {
   const double* basis; Nodes det; const double *b, *bs, *col, *cs, *pix;
   /* corrections */
   int light_time, aberration; const double* omega;
+  /* the detector planes at the pose nodes, (n_x, n_y, n_z, c) each (search_numpy, _plane_start) */
+  const double* planes;
 } Tables;
 
 static i64 find_interval(const Nodes* N, double x, i64 hint) {
@@ -212,6 +214,56 @@ static void refraction_terms(const double* X, const double* constants, double* u
   *column = constants[2] * 101325.0 * pow(base, 5.25588);
 }
 
+/* H(t) of the plane surrogate at node k (without the ends' offset) */
+static double plane_at(const Tables* T, const double* X, i64 k) {
+  const double* P = T->planes + 4 * k;
+  return P[0] * X[0] + P[1] * X[1] + P[2] * X[2] - P[3];
+}
+
+/* a time's node interval k and its position u in it, for the plane surrogate there */
+typedef struct { i64 k; double u; } NodePosition;
+
+static NodePosition node_position(const Tables* T, double t) {
+  NodePosition at;
+  at.k = find_interval(&T->time, t, -1);
+  const double* times = T->time.nodes;
+  at.u = (t - times[at.k]) / (times[at.k + 1] - times[at.k]);
+  return at;
+}
+
+/* the plane surrogate interpolated at a node position */
+static double plane_between(const Tables* T, const double* X, NodePosition at) {
+  return (1.0 - at.u) * plane_at(T, X, at.k) + at.u * plane_at(T, X, at.k + 1);
+}
+
+/* The start of the Newton iterations (ground_to_image._plane_start): the root of the surrogate
+   H(t) = n(t) . X - c(t) + offset(t), the detector's plane through C(t) tabulated at the pose nodes
+   and linear between them, plus the offset that makes H equal r g at both ends of the span
+   (linear in t: the corrections and the detector's curvature, smooth along the image), found by
+   secants from node interval to node interval from the regula falsi start t0. */
+static double plane_start(const Tables* T, const double* X, double t_lo, double t_hi, NodePosition at_lo,
+                          NodePosition at_hi, double w_lo, double w_hi, double t0) {
+  i64 k = -1;
+  const double offset_lo = w_lo - plane_between(T, X, at_lo);
+  const double offset_slope = ((w_hi - plane_between(T, X, at_hi)) - offset_lo) / (t_hi - t_lo);
+  const double* times = T->time.nodes;
+  double t = t0;
+  for (int it = 0; it < 8; ++it) {
+    k = find_interval(&T->time, t, k);
+    const double ta = times[k], tb = times[k + 1];
+    const double ha = plane_at(T, X, k) + offset_lo + offset_slope * (ta - t_lo);
+    const double hb = plane_at(T, X, k + 1) + offset_lo + offset_slope * (tb - t_lo);
+    if (hb == ha) break;
+    double root = ta - ha * (tb - ta) / (hb - ha);
+    if (root < t_lo) root = t_lo;
+    if (root > t_hi) root = t_hi;
+    const int inside = root >= ta && root <= tb;
+    t = root;
+    if (inside) break;
+  }
+  return t == t ? t : t0;
+}
+
 static double sign_of(double x) { if (x != x) return x; return (x > 0) - (x < 0); }
 
 void search(i64 n, const double* xyz, const double* up, const double* column, const double* refraction,
@@ -219,16 +271,19 @@ void search(i64 n, const double* xyz, const double* up, const double* column, co
             const double* omega, i64 n_nodes, const double* times, const i64* time_bucket, i64 n_time_buckets,
             double time_inv_step, const double* values, const double* start, const double* end, const double* basis,
             i64 n_det, const double* a, const i64* a_bucket, i64 n_a_buckets, double a_inv_step, const double* b,
-            const double* bs, const double* col, const double* cs, const double* pix, double t_lo, double t_hi,
+            const double* bs, const double* col, const double* cs, const double* pix, const double* planes,
+            double t_lo, double t_hi,
             double n_cols, double tol_t, double tol_px, double pos_err, double rot_err, double det_err,
             int max_iterations, double* out_t, double* out_col, signed char* out_status, double* out_residual) {
   Tables T = {{times, n_nodes, time_bucket, n_time_buckets, time_inv_step}, values, start, end, basis,
-              {a, n_det, a_bucket, n_a_buckets, a_inv_step}, b, bs, col, cs, pix, light_time, aberration, omega};
+              {a, n_det, a_bucket, n_a_buckets, a_inv_step}, b, bs, col, cs, pix, light_time, aberration, omega,
+              planes};
   /* the span's ends are the same two poses for every point */
   double f_lo[12], df_lo[12], f_hi[12], df_hi[12];
   i64 k_end = 0;
   pose_at(&T, t_lo, &k_end, 1, f_lo, df_lo);
   pose_at(&T, t_hi, &k_end, 1, f_hi, df_hi);
+  const NodePosition at_lo = node_position(&T, t_lo), at_hi = node_position(&T, t_hi);
   for (i64 i = 0; i < n; ++i) {
     const double* X = xyz + 3 * i;
     const double* U = up ? up + 3 * i : 0;
@@ -253,8 +308,10 @@ void search(i64 n, const double* xyz, const double* up, const double* column, co
     if (!(cur == cur)) cur = 0.5 * (t_lo + t_hi);
     if (cur < t_lo) cur = t_lo;
     if (cur > t_hi) cur = t_hi;
+    /* the surrogate's root is the search's first iteration, Newton's steps the others */
+    if (max_iterations > 0) cur = plane_start(&T, X, t_lo, t_hi, at_lo, at_hi, a_w, b_w, cur);
     double found = NAN;
-    for (int it = 0; it < max_iterations; ++it) {
+    for (int it = 1; it < max_iterations; ++it) {
       double g, dg, p3;
       evaluate(&T, X, U, colmn, cur, &kp, &kd, 1, &g, &dg, &p3, &a_, &c_, &r_);
       if (sign_of(g) == sign_of(a_g)) { a_t = cur; a_g = g; } else { b_t = cur; }

@@ -18,9 +18,11 @@ certified pose and detector tables:
 
 1. g at both ends of the searched span (the image's rows within the trajectory): no sign
    change -> ``outside_time`` (``behind`` when p3 <= 0 at both ends);
-2. safeguarded Newton iterations from the regula falsi start on the unnormalised |X' - C| g
-   (linear in the position for a fixed attitude), the bracket kept with the sign of g and
-   bisection where a step leaves it, until the step is below ``time_tolerance_s``;
+2. safeguarded Newton iterations, the bracket kept with the sign of g and bisection where a
+   step leaves it, until the step is below ``time_tolerance_s``, from the root of a cheap
+   surrogate of |X' - C| g: the detector's plane through C(t) at the pose nodes, offset to the
+   exact values at the span's ends (:func:`_plane_start`), itself found from the regula falsi
+   start on the two ends;
 3. at the root: p3 <= 0 -> ``behind``; col outside -0.5 .. n_cols - 0.5 -> ``outside_detector``;
    otherwise the result is *verified*: the residual |g / p3| in pixels plus the tables'
    certified deviation from the exact model, (dC / |X - C| + dM) / pixel + detector error,
@@ -135,6 +137,70 @@ def evaluate_g(pose_table, detector, xyz, corr: PointCorrections, t, idx, deriva
     return g, dg, p[:, 2], a, col, r
 
 
+def _planes(pose_table, detector):
+    """The detector's plane through C(t) at every pose node, rows (n, c) with n . X - c = r g (cached).
+
+    The detector's curve b_line(a) taken as its least-squares line b0 + b1 a (exact for a straight
+    CCD line), g = m . p with m = (-b1, 1, -b0) and p = B M (X - C) / r, so that r g = n . X - n . C
+    with n = M^T B^T m at the node's pose (M camera_from_world, B the detector basis).
+    """
+    cache = pose_table.__dict__.setdefault("_planes", {})
+    entry = cache.get(id(detector))
+    if entry is not None and entry[0] is detector:
+        return entry[1]
+    slope, intercept = np.polyfit(detector.a, detector.b, 1)
+    normal = detector.basis.T @ np.array([-slope, 1.0, -intercept])
+    rotations = pose_table.values[:, 3:].reshape(-1, 3, 3)
+    n = np.einsum("kji,j->ki", rotations, normal)
+    planes = np.ascontiguousarray(np.column_stack([n, np.sum(n * pose_table.values[:, :3], axis=1)]))
+    cache[id(detector)] = (detector, planes)
+    return planes
+
+
+def _plane_start(pose_table, planes, xyz, span, w_lo, w_hi, t0, passes: int = 8):
+    """The start of the Newton iterations: the root of the planes' surrogate of r g (one row per point).
+
+    H(t) = n(t) . X - c(t) + offset(t): the detector plane through C(t) (:func:`_planes`, linear
+    between the pose nodes), plus the offset that makes it equal the exact r g at both ends of the
+    span (``w_lo``, ``w_hi``), linear in t: the corrections (aberration, light time, refraction)
+    and the detector's curvature, which vary slowly along the image.  Its root, by secants from
+    node interval to node interval from the regula falsi start ``t0``, is some 2e-4 rows from the
+    exact one (aerial strip, WorldView-1, CTX, simulated satellite; a few rows at worst), so that
+    Newton's method needs two steps instead of three to five.
+    """
+    t_lo, t_hi = span
+    times = pose_table.times
+
+    def plane_at(k, x):
+        return np.einsum("ni,ni->n", x, planes[k, :3]) - planes[k, 3]
+
+    def plane_between(t, x):
+        k = pose_table.interval(t)
+        u = (t - times[k]) / (times[k + 1] - times[k])
+        return (1.0 - u) * plane_at(k, x) + u * plane_at(k + 1, x)
+
+    n = len(xyz)
+    offset_lo = w_lo - plane_between(np.full(n, t_lo), xyz)
+    offset_slope = ((w_hi - plane_between(np.full(n, t_hi), xyz)) - offset_lo) / (t_hi - t_lo)
+    t = t0.copy()
+    going = np.arange(n)
+    for _ in range(passes):
+        if len(going) == 0:
+            break
+        x = xyz[going]
+        k = pose_table.interval(t[going])
+        ta, tb = times[k], times[k + 1]
+        ha = plane_at(k, x) + offset_lo[going] + offset_slope[going] * (ta - t_lo)
+        hb = plane_at(k + 1, x) + offset_lo[going] + offset_slope[going] * (tb - t_lo)
+        moving = hb != ha
+        with np.errstate(divide="ignore", invalid="ignore"):
+            root = np.clip(ta - ha * (tb - ta) / (hb - ha), t_lo, t_hi)
+        inside = (root >= ta) & (root <= tb)
+        t[going[moving]] = root[moving]
+        going = going[moving & ~inside]
+    return np.where(np.isfinite(t), t, t0)
+
+
 def search_numpy(pose_table, detector, xyz, corr: PointCorrections, span, n_cols: int, time_tolerance_s: float,
                  tolerance_px: float, max_iterations: int = 60) -> SearchResult:
     """The search of the module docstring, vectorised over the points still iterating."""
@@ -161,7 +227,10 @@ def search_numpy(pose_table, detector, xyz, corr: PointCorrections, span, n_cols
     with np.errstate(divide="ignore", invalid="ignore"):
         cur = np.where(b_w != a_w, a_t - a_w * (b_t - a_t) / (b_w - a_w), 0.5 * (a_t + b_t))
     cur = np.clip(np.nan_to_num(cur, nan=0.5 * (t_lo + t_hi)), t_lo, t_hi)
-    for _ in range(max_iterations):
+    # the surrogate's root is the search's first iteration, Newton's steps the others
+    if max_iterations > 0:
+        cur = _plane_start(pose_table, _planes(pose_table, detector), xyz[active], span, a_w, b_w, cur)
+    for _ in range(max_iterations - 1):
         if len(active) == 0:
             break
         g, dg, *_ = evaluate_g(pose_table, detector, xyz, corr, cur, active)
@@ -207,7 +276,8 @@ def _kernel():
     global _ARGTYPES
     if _ARGTYPES is None:
         _ARGTYPES = [I64, PTR, PTR, PTR, PTR, INT, INT, PTR, I64, PTR, PTR, I64, DBL, PTR, PTR, PTR, PTR, I64, PTR, PTR,
-                     I64, DBL, PTR, PTR, PTR, PTR, PTR, DBL, DBL, DBL, DBL, DBL, DBL, DBL, DBL, INT, PTR, PTR, PTR, PTR]
+                     I64, DBL, PTR, PTR, PTR, PTR, PTR, PTR, DBL, DBL, DBL, DBL, DBL, DBL, DBL, DBL, INT, PTR, PTR, PTR,
+                     PTR]
     return load_kernel(_SOURCE.read_text(), "linesensor_ground_to_image", "search", _ARGTYPES)
 
 
@@ -269,6 +339,7 @@ def search(pose_table, detector, xyz, corr: PointCorrections, span, n_cols: int,
            pose_table.slopes_end.ctypes.data, basis.ctypes.data, len(detector.a), detector.a.ctypes.data,
            a_bucket.ctypes.data, n_a_buckets, a_inv_step, detector.b.ctypes.data, detector.b_slope.ctypes.data,
            detector.col.ctypes.data, detector.col_slope.ctypes.data, detector.pixel_size.ctypes.data,
+           _planes(pose_table, detector).ctypes.data,
            float(span[0]), float(span[1]), float(n_cols), float(time_tolerance_s), float(tolerance_px),
            float(pose_table.position_error_m), float(pose_table.rotation_error_rad), float(detector.error_px),
            int(max_iterations), out_t.ctypes.data, out_col.ctypes.data, status.ctypes.data, out_residual.ctypes.data)
