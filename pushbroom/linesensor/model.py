@@ -269,7 +269,8 @@ class LineSensorModel:
         """Image coordinates of world points (n, 3) (or one point (3,)) and a status per point.
 
         ``compiled``: None uses the compiled search when available, True requires it, False the
-        numpy form (:func:`.ground_to_image.search`); ``max_iterations`` bounds the search's iterations (its start, then Newton steps).
+        numpy form (:func:`.ground_to_image.search`); ``max_iterations`` bounds the search's
+        iterations (its start, then Newton steps).
         ``extrapolate``: search the trajectory's whole time span and keep the (verified)
         coordinates of points imaged off the image, beyond its rows or its detector, with their
         status ``outside_time`` / ``outside_detector`` (an RPC fitted to the model needs them);
