@@ -1,9 +1,12 @@
 """Benchmark of the line-scanner model: project() throughput and a large pushbroom block adjustment.
 
 1. ``project()`` of N ground points into one CCD line image of a strip whose trajectory is the
-   ``gnss_imu`` model (interpolated 200 Hz GNSS/IMU + corrections + boresight): points per second,
-   best of ``--repeat`` runs; the same with a calibrated sensor (every CCD line offset, scaled,
-   rotated and bent, focal length changed: :mod:`pushbroom.linescan.calibration`).
+   ``gnss_imu`` model (interpolated 200 Hz GNSS/IMU + corrections + boresight), the line image's
+   :class:`pushbroom.linesensor.LineSensorModel` (:func:`pushbroom.linescan.line_image_model`):
+   points per second, best of ``--repeat`` runs; the same with a calibrated sensor (every CCD
+   line offset, scaled, rotated and bent, focal length changed:
+   :mod:`pushbroom.linescan.calibration`).  ``benchmarks/line_sensor.py`` measures the same search
+   on satellite images too, against its peers.
 2. The adjustment of a simulated block of 10 strips x 3 lines with about 100,000 tie points
    (``gnss_imu``, offset + drift per strip, boresight, 4 corner control points): time to build the
    problem, the solver's split into Jacobian, normal equations and linear solve, covariances and
@@ -26,10 +29,10 @@ from pathlib import Path
 
 import numpy as np
 
-from pushbroom.linescan import project
 from pushbroom.linescan.bundle import adjust_linescan_block, build_linescan_bundle
 from pushbroom.linescan.calibration import LineCalibration
-from pushbroom.linescan.table_search import compiled_available
+from pushbroom.linescan.image_model import line_image_model
+from pushbroom.linesensor.ground_to_image import compiled_available
 from pushbroom.simulate.ads_block import AdsBlockSpec, simulate_ads_block
 
 
@@ -44,16 +47,22 @@ def bench_project(n_points: int, repeat: int) -> dict:
     time0 = float(sim.block.images.time0_s[1])
     calibrated = sensor.with_calibration(62.52, {
         line: LineCalibration(0.002, -0.001, 30e-6, np.radians(0.01), 0.004, -0.002) for line in sensor.lines})
-    # compiled_kernels: the C loops of the table search and the interpolation (else the numpy forms).
+    # compiled_kernels: the compiled ground-to-image search (else its numpy twin).  The line image is
+    # a LineSensorModel (its certified pose and detector tables are built on the first call, timed
+    # apart as tables_seconds); benchmarks/line_sensor.py compares it with its peers.
     out = {"points": n_points, "repeat": repeat, "compiled_kernels": compiled_available()}
     for name, which in (("", sensor), ("_calibrated", calibrated)):
+        model = line_image_model(which, "N02", time0, trajectory)
+        started = time.perf_counter()
+        model.project(xyz[:10])
+        tables = time.perf_counter() - started
         best = np.inf
         for _ in range(repeat):
             started = time.perf_counter()
-            result = project(which, "N02", time0, trajectory, xyz)
+            result = model.project(xyz)
             best = min(best, time.perf_counter() - started)
         out.update({f"seconds_best{name}": best, f"points_per_second{name}": n_points / best,
-                    f"fraction_ok{name}": float(np.mean(result.ok))})
+                    f"fraction_ok{name}": float(np.mean(result.ok)), f"tables_seconds{name}": tables})
     return out
 
 
