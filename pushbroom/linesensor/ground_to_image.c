@@ -27,8 +27,9 @@ typedef struct {
   const double* basis; Nodes det; const double *b, *bs, *col, *cs, *pix;
   /* corrections */
   int light_time, aberration; const double* omega;
-  /* the detector planes at the pose nodes, (n_x, n_y, n_z, c) each (search_numpy, _plane_start) */
-  const double* planes;
+  /* the detector planes at the pose nodes, (n_x, n_y, n_z, c) each, and their time derivatives at
+     both ends of every interval, (n', c') from inside it at its start and at its end (_planes) */
+  const double *planes, *plane_slopes;
 } Tables;
 
 static i64 find_interval(const Nodes* N, double x, i64 hint) {
@@ -214,13 +215,26 @@ static void refraction_terms(const double* X, const double* constants, double* u
   *column = constants[2] * 101325.0 * pow(base, 5.25588);
 }
 
-/* H(t) of the plane surrogate at node k (without the ends' offset) */
+/* n . X - c of the plane at node k */
 static double plane_at(const Tables* T, const double* X, i64 k) {
   const double* P = T->planes + 4 * k;
   return P[0] * X[0] + P[1] * X[1] + P[2] * X[2] - P[3];
 }
 
-/* a time's node interval k and its position u in it, for the plane surrogate there */
+/* the plane surrogate in interval k at u (cubic Hermite, as the pose table) and its derivative by u */
+static void plane_hermite(const Tables* T, const double* X, i64 k, double u, double* value, double* slope) {
+  const double h = T->time.nodes[k + 1] - T->time.nodes[k];
+  const double* S = T->plane_slopes + 8 * k;
+  const double da = h * (S[0] * X[0] + S[1] * X[1] + S[2] * X[2] - S[3]);
+  const double db = h * (S[4] * X[0] + S[5] * X[1] + S[6] * X[2] - S[7]);
+  const double ha = plane_at(T, X, k), hb = plane_at(T, X, k + 1);
+  double w[4], dw[4];
+  hermite(u, w, dw);
+  *value = w[0] * ha + w[1] * da + w[2] * hb + w[3] * db;
+  *slope = dw[0] * ha + dw[1] * da + dw[2] * hb + dw[3] * db;
+}
+
+/* a time's node interval k and its position u in it */
 typedef struct { i64 k; double u; } NodePosition;
 
 static NodePosition node_position(const Tables* T, double t) {
@@ -231,24 +245,24 @@ static NodePosition node_position(const Tables* T, double t) {
   return at;
 }
 
-/* the plane surrogate interpolated at a node position */
-static double plane_between(const Tables* T, const double* X, NodePosition at) {
-  return (1.0 - at.u) * plane_at(T, X, at.k) + at.u * plane_at(T, X, at.k + 1);
-}
-
 /* The start of the Newton iterations (ground_to_image._plane_start): the root of the surrogate
    H(t) = n(t) . X - c(t) + offset(t), the detector's plane through C(t) tabulated at the pose nodes
-   and linear between them, plus the offset that makes H equal r g at both ends of the span
-   (linear in t: the corrections and the detector's curvature, smooth along the image), found by
-   secants from node interval to node interval from the regula falsi start t0. */
+   (cubic Hermite between them), plus the offset that makes H equal r g at both ends of the span
+   (linear in t: the corrections and the detector's curvature, smooth along the image); found by
+   secants of the nodes' values from interval to interval from the regula falsi start t0, then two
+   Newton steps on the cubic of its interval. */
 static double plane_start(const Tables* T, const double* X, double t_lo, double t_hi, NodePosition at_lo,
                           NodePosition at_hi, double w_lo, double w_hi, double t0) {
-  i64 k = -1;
-  const double offset_lo = w_lo - plane_between(T, X, at_lo);
-  const double offset_slope = ((w_hi - plane_between(T, X, at_hi)) - offset_lo) / (t_hi - t_lo);
+  double value, slope;
+  plane_hermite(T, X, at_lo.k, at_lo.u, &value, &slope);
+  const double offset_lo = w_lo - value;
+  plane_hermite(T, X, at_hi.k, at_hi.u, &value, &slope);
+  const double offset_slope = ((w_hi - value) - offset_lo) / (t_hi - t_lo);
   const double* times = T->time.nodes;
   double t = t0;
-  for (int it = 0; it < 8; ++it) {
+  i64 k = -1;
+  int inside = 0;
+  for (int it = 0; it < 8 && !inside; ++it) {
     k = find_interval(&T->time, t, k);
     const double ta = times[k], tb = times[k + 1];
     const double ha = plane_at(T, X, k) + offset_lo + offset_slope * (ta - t_lo);
@@ -257,9 +271,24 @@ static double plane_start(const Tables* T, const double* X, double t_lo, double 
     double root = ta - ha * (tb - ta) / (hb - ha);
     if (root < t_lo) root = t_lo;
     if (root > t_hi) root = t_hi;
-    const int inside = root >= ta && root <= tb;
+    inside = root >= ta && root <= tb;
     t = root;
-    if (inside) break;
+  }
+  if (inside) {
+    const double ta = times[k], h = times[k + 1] - ta;
+    double u = (t - ta) / h;
+    for (int it = 0; it < 2; ++it) {
+      plane_hermite(T, X, k, u, &value, &slope);
+      const double offset_now = offset_lo + offset_slope * (ta + u * h - t_lo);
+      const double step = (value + offset_now) / (slope + offset_slope * h);
+      if (!(step == step)) break;
+      u -= step;
+      if (u < 0.0) u = 0.0;
+      if (u > 1.0) u = 1.0;
+    }
+    t = ta + u * h;
+    if (t < t_lo) t = t_lo;
+    if (t > t_hi) t = t_hi;
   }
   return t == t ? t : t0;
 }
@@ -272,12 +301,12 @@ void search(i64 n, const double* xyz, const double* up, const double* column, co
             double time_inv_step, const double* values, const double* start, const double* end, const double* basis,
             i64 n_det, const double* a, const i64* a_bucket, i64 n_a_buckets, double a_inv_step, const double* b,
             const double* bs, const double* col, const double* cs, const double* pix, const double* planes,
-            double t_lo, double t_hi,
+            const double* plane_slopes, double t_lo, double t_hi,
             double n_cols, double tol_t, double tol_px, double pos_err, double rot_err, double det_err,
             int max_iterations, double* out_t, double* out_col, signed char* out_status, double* out_residual) {
   Tables T = {{times, n_nodes, time_bucket, n_time_buckets, time_inv_step}, values, start, end, basis,
               {a, n_det, a_bucket, n_a_buckets, a_inv_step}, b, bs, col, cs, pix, light_time, aberration, omega,
-              planes};
+              planes, plane_slopes};
   /* the span's ends are the same two poses for every point */
   double f_lo[12], df_lo[12], f_hi[12], df_hi[12];
   i64 k_end = 0;

@@ -138,11 +138,19 @@ def evaluate_g(pose_table, detector, xyz, corr: PointCorrections, t, idx, deriva
 
 
 def _planes(pose_table, detector):
-    """The detector's plane through C(t) at every pose node, rows (n, c) with n . X - c = r g (cached).
+    """The detector's plane through C(t) at every pose node, and its time derivatives (cached).
 
     The detector's curve b_line(a) taken as its least-squares line b0 + b1 a (exact for a straight
-    CCD line), g = m . p with m = (-b1, 1, -b0) and p = B M (X - C) / r, so that r g = n . X - n . C
-    with n = M^T B^T m at the node's pose (M camera_from_world, B the detector basis).
+    CCD line), g = m . p with m = (-b1, 1, -b0) and p = B M (X - C) / r, so that r g = n . X - c
+    with n = M^T B^T m and c = n . C at the node's pose (M camera_from_world, B the detector basis).
+
+    Returns
+    -------
+    planes : (N + 1, 4)
+        (n, c) at the nodes.
+    slopes : (N, 8)
+        (n', c') at the start of every interval and at its end, from inside it (the pose
+        table's one-sided slopes), for the cubic Hermite of n . X - c between the nodes.
     """
     cache = pose_table.__dict__.setdefault("_planes", {})
     entry = cache.get(id(detector))
@@ -150,54 +158,88 @@ def _planes(pose_table, detector):
         return entry[1]
     slope, intercept = np.polyfit(detector.a, detector.b, 1)
     normal = detector.basis.T @ np.array([-slope, 1.0, -intercept])
-    rotations = pose_table.values[:, 3:].reshape(-1, 3, 3)
-    n = np.einsum("kji,j->ki", rotations, normal)
-    planes = np.ascontiguousarray(np.column_stack([n, np.sum(n * pose_table.values[:, :3], axis=1)]))
-    cache[id(detector)] = (detector, planes)
-    return planes
+    centre = pose_table.values[:, :3]
+    n = np.einsum("kji,j->ki", pose_table.values[:, 3:].reshape(-1, 3, 3), normal)
+    planes = np.ascontiguousarray(np.column_stack([n, np.sum(n * centre, axis=1)]))
+    sides = []
+    for slopes, node in ((pose_table.slopes_start, slice(0, -1)), (pose_table.slopes_end, slice(1, None))):
+        dn = np.einsum("kji,j->ki", slopes[:, 3:].reshape(-1, 3, 3), normal)
+        sides += [dn, (np.sum(dn * centre[node], axis=1) + np.sum(n[node] * slopes[:, :3], axis=1))[:, None]]
+    entry = (planes, np.ascontiguousarray(np.hstack(sides)))
+    cache[id(detector)] = (detector, entry)
+    return entry
+
+
+def _plane_hermite(pose_table, planes, k, u, x):
+    """The plane surrogate n . X - c of the points ``x`` in intervals ``k`` at ``u`` and its u-derivative."""
+    nodes, slopes = planes
+    h = pose_table.times[k + 1] - pose_table.times[k]
+    da = h * (np.einsum("ni,ni->n", x, slopes[k, 0:3]) - slopes[k, 3])
+    db = h * (np.einsum("ni,ni->n", x, slopes[k, 4:7]) - slopes[k, 7])
+    ha = np.einsum("ni,ni->n", x, nodes[k, :3]) - nodes[k, 3]
+    hb = np.einsum("ni,ni->n", x, nodes[k + 1, :3]) - nodes[k + 1, 3]
+    from .tables import hermite_basis
+
+    (w0, w1, w2, w3), (d0, d1, d2, d3) = hermite_basis(u)
+    return w0 * ha + w1 * da + w2 * hb + w3 * db, d0 * ha + d1 * da + d2 * hb + d3 * db
 
 
 def _plane_start(pose_table, planes, xyz, span, w_lo, w_hi, t0, passes: int = 8):
     """The start of the Newton iterations: the root of the planes' surrogate of r g (one row per point).
 
-    H(t) = n(t) . X - c(t) + offset(t): the detector plane through C(t) (:func:`_planes`, linear
-    between the pose nodes), plus the offset that makes it equal the exact r g at both ends of the
-    span (``w_lo``, ``w_hi``), linear in t: the corrections (aberration, light time, refraction)
-    and the detector's curvature, which vary slowly along the image.  Its root, by secants from
-    node interval to node interval from the regula falsi start ``t0``, is some 2e-4 rows from the
-    exact one (aerial strip, WorldView-1, CTX, simulated satellite; a few rows at worst), so that
-    Newton's method needs two steps instead of three to five.
+    H(t) = n(t) . X - c(t) + offset(t): the detector plane through C(t) (:func:`_planes`, cubic
+    Hermite between the pose nodes, as the pose table), plus the offset that makes it equal the
+    exact r g at both ends of the span (``w_lo``, ``w_hi``), linear in t: the corrections
+    (aberration, light time, refraction) and the detector's curvature, which vary slowly along the
+    image.  Its root, by secants of the nodes' values from interval to interval from the regula
+    falsi start ``t0``, then two Newton steps on the cubic of its interval, is within 1e-8 rows of
+    the exact one on an aerial strip (a straight CCD line, no corrections: the surrogate is the
+    model but for the table's cubic) and some 2e-4 rows on the satellite images (the offset is
+    linear), so that Newton's method needs one or two steps instead of three to five.
     """
     t_lo, t_hi = span
     times = pose_table.times
-
-    def plane_at(k, x):
-        return np.einsum("ni,ni->n", x, planes[k, :3]) - planes[k, 3]
-
-    def plane_between(t, x):
-        k = pose_table.interval(t)
-        u = (t - times[k]) / (times[k + 1] - times[k])
-        return (1.0 - u) * plane_at(k, x) + u * plane_at(k + 1, x)
-
     n = len(xyz)
-    offset_lo = w_lo - plane_between(np.full(n, t_lo), xyz)
-    offset_slope = ((w_hi - plane_between(np.full(n, t_hi), xyz)) - offset_lo) / (t_hi - t_lo)
+
+    def at(t):
+        k = pose_table.interval(np.full(n, t))
+        return k, (t - times[k]) / (times[k + 1] - times[k])
+
+    offset_lo = w_lo - _plane_hermite(pose_table, planes, *at(t_lo), xyz)[0]
+    offset_slope = ((w_hi - _plane_hermite(pose_table, planes, *at(t_hi), xyz)[0]) - offset_lo) / (t_hi - t_lo)
+    nodes = planes[0]
     t = t0.copy()
+    k = pose_table.interval(t)
+    inside = np.zeros(n, dtype=bool)
     going = np.arange(n)
     for _ in range(passes):
         if len(going) == 0:
             break
         x = xyz[going]
-        k = pose_table.interval(t[going])
-        ta, tb = times[k], times[k + 1]
-        ha = plane_at(k, x) + offset_lo[going] + offset_slope[going] * (ta - t_lo)
-        hb = plane_at(k + 1, x) + offset_lo[going] + offset_slope[going] * (tb - t_lo)
+        k[going] = kg = pose_table.interval(t[going])
+        ta, tb = times[kg], times[kg + 1]
+        ha = np.einsum("ni,ni->n", x, nodes[kg, :3]) - nodes[kg, 3] + offset_lo[going] + offset_slope[going] * (ta - t_lo)
+        hb = np.einsum("ni,ni->n", x, nodes[kg + 1, :3]) - nodes[kg + 1, 3] + offset_lo[going] \
+            + offset_slope[going] * (tb - t_lo)
         moving = hb != ha
         with np.errstate(divide="ignore", invalid="ignore"):
             root = np.clip(ta - ha * (tb - ta) / (hb - ha), t_lo, t_hi)
-        inside = (root >= ta) & (root <= tb)
+        here = moving & (root >= ta) & (root <= tb)
         t[going[moving]] = root[moving]
-        going = going[moving & ~inside]
+        inside[going[here]] = True
+        going = going[moving & ~here]
+    refine = np.flatnonzero(inside)
+    if len(refine):
+        kr = k[refine]
+        ta, h = times[kr], times[kr + 1] - times[kr]
+        u = (t[refine] - ta) / h
+        for _ in range(2):
+            value, slope = _plane_hermite(pose_table, planes, kr, u, xyz[refine])
+            offset_now = offset_lo[refine] + offset_slope[refine] * (ta + u * h - t_lo)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                step = (value + offset_now) / (slope + offset_slope[refine] * h)
+            u = np.where(np.isfinite(step), np.clip(u - step, 0.0, 1.0), u)
+        t[refine] = np.clip(ta + u * h, t_lo, t_hi)
     return np.where(np.isfinite(t), t, t0)
 
 
@@ -276,8 +318,8 @@ def _kernel():
     global _ARGTYPES
     if _ARGTYPES is None:
         _ARGTYPES = [I64, PTR, PTR, PTR, PTR, INT, INT, PTR, I64, PTR, PTR, I64, DBL, PTR, PTR, PTR, PTR, I64, PTR, PTR,
-                     I64, DBL, PTR, PTR, PTR, PTR, PTR, PTR, DBL, DBL, DBL, DBL, DBL, DBL, DBL, DBL, INT, PTR, PTR, PTR,
-                     PTR]
+                     I64, DBL, PTR, PTR, PTR, PTR, PTR, PTR, PTR, DBL, DBL, DBL, DBL, DBL, DBL, DBL, DBL, INT, PTR, PTR,
+                     PTR, PTR]
     return load_kernel(_SOURCE.read_text(), "linesensor_ground_to_image", "search", _ARGTYPES)
 
 
@@ -332,6 +374,7 @@ def search(pose_table, detector, xyz, corr: PointCorrections, span, n_cols: int,
     pointer = lambda a: None if a is None else a.ctypes.data  # noqa: E731
     time_bucket, n_time_buckets, time_inv_step = _buckets(pose_table, "times", pose_table.times)
     a_bucket, n_a_buckets, a_inv_step = _buckets(detector, "a", detector.a)
+    planes = _planes(pose_table, detector)
     kernel(n, xyz.ctypes.data, pointer(up), pointer(column), pointer(refraction), int(corr.light_time),
            int(corr.aberration),
            omega.ctypes.data, len(pose_table.times), pose_table.times.ctypes.data, time_bucket.ctypes.data,
@@ -339,7 +382,7 @@ def search(pose_table, detector, xyz, corr: PointCorrections, span, n_cols: int,
            pose_table.slopes_end.ctypes.data, basis.ctypes.data, len(detector.a), detector.a.ctypes.data,
            a_bucket.ctypes.data, n_a_buckets, a_inv_step, detector.b.ctypes.data, detector.b_slope.ctypes.data,
            detector.col.ctypes.data, detector.col_slope.ctypes.data, detector.pixel_size.ctypes.data,
-           _planes(pose_table, detector).ctypes.data,
+           planes[0].ctypes.data, planes[1].ctypes.data,
            float(span[0]), float(span[1]), float(n_cols), float(time_tolerance_s), float(tolerance_px),
            float(pose_table.position_error_m), float(pose_table.rotation_error_rad), float(detector.error_px),
            int(max_iterations), out_t.ctypes.data, out_col.ctypes.data, status.ctypes.data, out_residual.ctypes.data)
