@@ -3,7 +3,6 @@ on independent points, read back by GDAL, and the refusals with their exit codes
 
 import json
 import shutil
-import warnings
 from importlib import resources
 
 import numpy as np
@@ -13,6 +12,7 @@ from pyproj import Transformer
 from rasterio.transform import RPCTransformer
 
 from frame.rotation import opk_from_rotation
+from helpers.rasters import blank_geotiff
 from helpers.shared_data import shared_data
 from pushbroom.cli import main
 from pushbroom.georef.adapters import BodyGeodeticSensor, SatelliteSensor
@@ -56,13 +56,6 @@ def _gdal_projection(rpcs, lon, lat, h):
     return np.asarray(col, float) - GDAL_PIXEL_SHIFT, np.asarray(row, float) - GDAL_PIXEL_SHIFT
 
 
-def _carrier(path):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        with rasterio.open(path, "w", driver="GTiff", width=8, height=8, count=1, dtype="uint8"):
-            pass
-
-
 @pytest.fixture(scope="module")
 def worldview():
     path = shared_data("worldview", "WV01_2012_full_metadata.xml")
@@ -92,7 +85,7 @@ def test_worldview_rpc_against_the_rigorous_model_and_gdal(worldview, tmp_path, 
     c, r = rpc.project(lon, lat, h)
     assert np.hypot(c - col, r - row).max() < 0.1
     # GDAL reads scene.RPB beside scene.tif to the same model and projects as we do.
-    _carrier(tmp_path / "scene.tif")
+    blank_geotiff(tmp_path / "scene.tif")
     with rasterio.open(tmp_path / "scene.tif") as dataset:
         assert dataset.rpcs is not None
         gdal = RPC.from_gdal(dataset.rpcs.to_gdal())
@@ -109,7 +102,7 @@ def test_other_formats_are_read_back_by_gdal(worldview, tmp_path, fmt, name):
     assert _report(out)["rpc"] == {"file": name, "format": fmt}
     rpc = RPC.from_file(out)
     if fmt == "txt":  # GDAL's side-car file of scene.tif
-        _carrier(tmp_path / "scene.tif")
+        blank_geotiff(tmp_path / "scene.tif")
     if fmt in ("txt", "tif"):
         with rasterio.open(tmp_path / "scene.tif") as dataset:
             assert RPC.from_gdal(dataset.rpcs.to_gdal()) == rpc

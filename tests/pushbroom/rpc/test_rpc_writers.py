@@ -7,6 +7,7 @@ import pytest
 import rasterio
 from rasterio.transform import RPCTransformer
 
+from helpers.rasters import blank_geotiff
 from pushbroom.rpc import RPC
 
 pytestmark = pytest.mark.filterwarnings("ignore::rasterio.errors.NotGeoreferencedWarning")
@@ -33,11 +34,7 @@ def gdal_projection(rpcs, lon, lat, h):
 @pytest.mark.parametrize("name", NAMES)
 def test_rpb_read_back_by_gdal(rpc_data, tmp_path, name):
     rpc = RPC.from_file(rpc_data / name)
-    image = tmp_path / "scene.tif"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        with rasterio.open(image, "w", driver="GTiff", width=8, height=8, count=1, dtype="uint8"):
-            pass
+    image = blank_geotiff(tmp_path / "scene.tif")
     rpc.to_rpb(tmp_path / "scene.RPB")
     with rasterio.open(image) as dataset:
         assert dataset.rpcs is not None, "GDAL found the RPB beside the raster"
@@ -56,11 +53,7 @@ def test_rpc_txt_read_back_by_gdal(rpc_data, tmp_path, name):
     from pushbroom.rpc.writers import write_rpc_txt
 
     rpc = RPC.from_file(rpc_data / name)
-    image = tmp_path / "scene.tif"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        with rasterio.open(image, "w", driver="GTiff", width=8, height=8, count=1, dtype="uint8"):
-            pass
+    image = blank_geotiff(tmp_path / "scene.tif")
     write_rpc_txt(rpc, tmp_path / "scene_RPC.TXT")
     with rasterio.open(image) as dataset:
         assert dataset.rpcs is not None, "GDAL found the _RPC.TXT beside the raster"
