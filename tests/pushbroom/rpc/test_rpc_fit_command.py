@@ -324,3 +324,21 @@ def test_a_model_that_does_not_see_the_ground_exits_3(ads_demo, tmp_path, capsys
     assert main(["rpc", "fit", str(ads_demo), str(out), "--image", "S1_N02", "--heights", "5000", "6000"]) == 3
     assert "reach the ground at heights 5000 .. 6000 m" in capsys.readouterr().err
     assert not out.exists() and not (tmp_path / "x.rpb.fit.json").exists()
+
+
+def test_satellite_model_file_states_its_corrections_and_heights(worldview, tmp_path):
+    """A model file of type satellite: its own corrections (refraction off here) and the default
+    heights of the metadata it names; the RPC follows that model, not the one with refraction."""
+    path, with_refraction = worldview
+    model_file = tmp_path / "wv.toml"
+    model_file.write_text(f'type = "satellite"\nmetadata = "{path}"\nrefraction = false\n')
+    out = tmp_path / "wv.rpb"
+    assert main(["rpc", "fit", str(model_file), str(out), "--grid", "9", "9", "5"]) == 0
+    report = _report(out)
+    assert report["corrections"] == {"aberration": True, "light_time": True, "refraction": False}
+    assert "the height range of the RPC in WV01_2012_full_metadata.xml" in report["heights_from"]
+    rpc = RPC.from_file(out)
+    without = SatelliteSensor.from_metadata(path, refraction=False)
+    assert _random_ground_errors(without, rpc, report["heights_m"], 1000, seed=21).max() < 0.1
+    # refraction moves the image by more than a tenth of a pixel off nadir: a different model
+    assert _random_ground_errors(with_refraction, rpc, report["heights_m"], 1000, seed=21).max() > 0.1
