@@ -19,8 +19,8 @@ file cannot state: the report says so.  A sensor in a Cartesian frame is seen th
 :class:`pushbroom.compare.geodetic.GeodeticMapping` (a local frame as east-north-up at
 ``--local-origin``, a project's ENU computation frame, a projected CRS's map grid).
 
-The fit is :func:`pushbroom.rpc.fit.fit_rpc_to_sensor` over the image border localised at the
-two ``--heights``; the defaults: the range of the RPC a WorldView/DIMAP file carries itself
+The fit is :func:`pushbroom.rpc.fit.fit_rpc_to_sensor`: a grid of the image's pixels localised on
+height layers between the two ``--heights``; their defaults: the range of the RPC a WorldView/DIMAP file carries itself
 (offset -+ scale), a CSM ISD's ``reference_height``, or a project's control and check points
 (widened by 10 %, at least 20 m each side); other models need ``--heights``.
 
@@ -329,8 +329,9 @@ def register_fit(sub) -> None:
 
     p = sub.add_parser(
         "fit", help="an RPC00B fitted to a rigorous model (satellite metadata, ISD, model file, project image)",
-        description="Fit an RPC00B to a rigorous sensor model (terrain-independent, over the image border localised "
-                    "at two heights) and write it with its fit report (OUT.fit.json), for tools that read only RPCs.")
+        description="Fit an RPC00B to a rigorous sensor model (terrain-independent: a grid of the image's pixels "
+                    "localised on height layers) and write it with its fit report (OUT.fit.json), for tools that read "
+                    "only RPCs.")
     p.add_argument("model", help="WorldView .XML, DIMAP DIM_*.XML, CSM ISD .json, a sensor model file .toml (linescan, "
                                  "satellite, frame), or a project folder with --image")
     p.add_argument("out", help="RPC to write: .rpb, .json, .txt (_RPC.TXT) or .tif (see --format)")
@@ -346,10 +347,10 @@ def register_fit(sub) -> None:
     p.add_argument("--local-origin", metavar="LON,LAT,H", default=None,
                    help="a sensor in a local frame: the geodetic position assumed for its origin (east-north-up, "
                         "WGS 84; default 0,45,0)")
-    p.add_argument("--grid", nargs=3, type=_grid, default=[15, 15, 7], metavar=("NLON", "NLAT", "NH"),
-                   help="fitting grid nodes (default 15 15 7)")
-    p.add_argument("--check-grid", nargs=3, type=_grid, default=[30, 30, 13], metavar=("NLON", "NLAT", "NH"),
-                   help="independent check grid, at its cell centres (default 30 30 13)")
+    p.add_argument("--grid", nargs=3, type=_grid, default=[15, 15, 7], metavar=("NCOL", "NROW", "NH"),
+                   help="fitting nodes: columns, rows and height layers of the image grid (default 15 15 7)")
+    p.add_argument("--check-grid", nargs=3, type=_grid, default=[30, 30, 13], metavar=("NCOL", "NROW", "NH"),
+                   help="independent check points at the centres of this grid's cells (default 30 30 13)")
     p.add_argument("--max-error-px", type=float, default=DEFAULT_MAX_ERROR_PX,
                    help=f"exit code 1 when the check grid's maximum error exceeds this (default {DEFAULT_MAX_ERROR_PX})")
     p.add_argument("--no-aberration", action="store_true", help="satellite metadata: ignore velocity aberration")
