@@ -3,7 +3,9 @@
 Observation groups (course chapter):
 
 - ``image_points`` (P1): collinearity of every measured image point, sigma in px converted to mm;
-- ``eo_observations`` (P2): GNSS/IMU observations of perspective centres and omega, phi, kappa;
+- ``eo_observations`` (P2): GNSS/IMU observations of perspective centres and omega, phi, kappa
+  (a 6 x 6 covariance block per image when GNSS positions are correlated: the position block
+  given, the attitude block diagonal);
 - ``control_points`` (P3): weighted observations of control point coordinates;
 - ``interior_observations``: weighted observations of (f, x0, y0), the second algorithm of the
   ISPRS 1980 paper (camera parameters as observations);
@@ -31,19 +33,19 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .adjustment.covariance import MAX_DENSE_REDUCED, cofactors
-from .adjustment.manifolds import Euclidean, PoseOPK
+from .adjustment.manifolds import Euclidean, PositionRotation
 from .adjustment.normal_equations import Linearization, NormalEquationStructure
-from .adjustment.priors import euclidean_prior_kind, pose_prior_kind
+from .adjustment.priors import POSE_PRIOR_DATA, euclidean_prior_kind, pose_prior_kind
 from .adjustment.problem import ParameterSet, Problem, ResidualGroup
 from .adjustment.reliability import redundancy_numbers, w_statistics
 from .adjustment.robust import RobustWeighting
 from .adjustment.solver import SolverOptions, solve
 from .adjustment.statistics import difference_table
 from .block import FrameBlock
-from .bundle_residuals import frame_collinearity_ap_kind, frame_collinearity_kind
+from .bundle_residuals import COLLINEARITY_DATA, ap_data, frame_collinearity_ap_kind, frame_collinearity_kind
 from .camera import FrameCamera
 from .components import (DatumAnchors, IntersectionRays, ImageComponent, assemble, check_block_datum, positions_of,
-                         refuse_without_observations, sigma_parts)
+                         prior_covariance, refuse_without_observations, sigma_parts)
 from .errors import InputError, NotSolvableError
 from .rotation import opk_from_rotation, rotation_from_rotvec
 from .self_calibration.analysis import self_calibration_analysis
@@ -119,7 +121,7 @@ class FrameBundle:
 class FrameImages(ImageComponent):
     """The frame images of a block as a component (:mod:`frame.components`).
 
-    Parameter sets ``interior`` (f, x0, y0 per camera), ``eo`` (PoseOPK per image) and, with
+    Parameter sets ``interior`` (f, x0, y0 per camera), ``eo`` (PositionRotation per image) and, with
     additional parameters, ``self_calibration``; groups ``image_points`` (P1), ``eo_observations``
     (P2), ``interior_observations`` and ``self_calibration_observations`` (module docstring).
 
@@ -203,9 +205,9 @@ class FrameImages(ImageComponent):
         attitude_prior = np.where(attitude_sigma > 0, attitude_sigma, np.inf)
         attitude_prior = np.where((attitude_sigma == 0) & ~attitude_fixed[:, None], NEAR_FIXED_ANGLE_RAD, attitude_prior)
         eo_free = np.hstack([position_free, np.repeat(~attitude_fixed[:, None], 3, axis=1)])
-        self.eo_values = PoseOPK.from_opk(images.position, images.opk_rad)
+        self.eo_values = PositionRotation.from_opk(images.position, images.opk_rad)
         self.eo_prior = np.hstack([position_prior, attitude_prior])
-        problem.add_parameter_set(ParameterSet("eo", PoseOPK(), self.eo_values, eo_free, ids=list(images.ids)))
+        problem.add_parameter_set(ParameterSet("eo", PositionRotation(), self.eo_values, eo_free, ids=list(images.ids)))
 
     def intersection_rays(self):
         return IntersectionRays(
@@ -229,12 +231,13 @@ class FrameImages(ImageComponent):
             kind = frame_collinearity_ap_kind(self.distinct, self.ap_size)
             sets = ["eo", "interior", "self_calibration", "points"]
             indices = [self.obs_image, self.obs_camera, self.obs_camera, point_index]
-            data = np.hstack([self.xy_mm, format_data[self.obs_camera], selector[self.obs_camera]])
+            data = ap_data(self.distinct).pack(len(point_index), xy=self.xy_mm, geometry=format_data[self.obs_camera],
+                                               selector=selector[self.obs_camera])
         else:
             kind = frame_collinearity_kind()
             sets = ["eo", "interior", "points"]
             indices = [self.obs_image, self.obs_camera, point_index]
-            data = self.xy_mm
+            data = COLLINEARITY_DATA.pack(len(point_index), xy=self.xy_mm)
         problem.add_residual_group(ResidualGroup(
             "image_points", kind, sets, indices, data, self.sigma_mm,
             labels={"point": points.ids[point_index], "image": np.asarray(images.ids, dtype=str)[self.obs_image]},
@@ -242,10 +245,30 @@ class FrameImages(ImageComponent):
         # P2: GNSS/IMU exterior orientation observations.
         observed_eo = np.flatnonzero(np.any(np.isfinite(self.eo_prior), axis=1))
         if len(observed_eo):
+            covariance = self.eo_covariance(observed_eo)
             problem.add_residual_group(ResidualGroup(
                 "eo_observations", pose_prior_kind(), ["eo"], [observed_eo],
-                np.hstack([images.position, images.opk_rad])[observed_eo], self.eo_prior[observed_eo],
+                POSE_PRIOR_DATA.pack(len(observed_eo), position=np.asarray(images.position, dtype=float)[observed_eo],
+                                     opk=np.asarray(images.opk_rad, dtype=float)[observed_eo]),
+                self.eo_prior[observed_eo] if covariance is None else None, covariance=covariance,
                 labels={"image": np.asarray(images.ids, dtype=str)[observed_eo]}))
+
+    def eo_covariance(self, rows):
+        """6 x 6 covariance blocks of the GNSS/IMU observations of images ``rows``, or None.
+
+        The position block is the given 3 x 3 covariance of correlated GNSS positions
+        (``ImageTable.position_covariance``, :func:`frame.components.prior_covariance`), the
+        attitude block diagonal; None when no position is correlated (the sigmas say everything).
+        """
+        given = self.block.images.position_covariance
+        position = prior_covariance(self.eo_prior[rows, :3], None if given is None else np.asarray(given)[rows],
+                                    np.asarray(self.block.images.ids, dtype=str)[rows], "image")
+        if position is None:
+            return None
+        covariance = np.zeros((len(rows), 6, 6))
+        covariance[:, :3, :3] = position
+        covariance[:, np.arange(3, 6), np.arange(3, 6)] = self.eo_prior[rows, 3:] ** 2
+        return covariance
 
     def add_constraints(self, problem):
         camera_ids = self.camera_ids
@@ -674,7 +697,7 @@ def _frame_results(bundle: FrameBundle, structure, q, s0: float, lin) -> dict:
     image_group = problem.residual_groups[group_index]
     eo = problem.parameter_sets["eo"]
     interior = problem.parameter_sets["interior"]
-    position, opk = PoseOPK.to_opk(eo.values)
+    position, opk = PositionRotation.to_opk(eo.values)
     eo_sigma = np.full((len(eo), 6), np.nan)
     interior_sigma = np.full((len(interior), 3), np.nan)
     w = r = None

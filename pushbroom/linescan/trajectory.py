@@ -14,6 +14,7 @@ Interface of a model (see :mod:`.polynomial`, :mod:`.gnss_imu`, :mod:`.orientati
   samples, constraints);
 - ``image_inputs(strip_index, t)``: for image observations at times t of one strip, the
   parameter sets and block indices they read and the per-observation data of the pose;
+- ``pose_data``: the :class:`frame.adjustment.data_layout.DataLayout` of that data;
 - ``pose_sx(blocks, data)``: the symbolic pose (X_c, M) from those blocks and data: the one
   definition of the model's EO(t);
 - ``pose(strip_index, t, base=None)``: the numeric pose (positions (n, 3), rotations (n, 3, 3))
@@ -53,8 +54,8 @@ class Strip:
     sigma : ndarray (n, 6) or None
         Standard deviations of the samples (m, m, m, rad, rad, rad); nan where not given.
     images : dict of image id -> (line id, time0_s, rows or None)
-    interpolation_order : int
-        Lagrange order used to interpolate the samples.
+    interpolation_degree : int
+        Degree of the Lagrange polynomials that interpolate the samples.
     """
 
     id: str
@@ -64,7 +65,7 @@ class Strip:
     opk_rad: np.ndarray
     sigma: np.ndarray | None = None
     images: dict = field(default_factory=dict)
-    interpolation_order: int = 3
+    interpolation_degree: int = 3
 
     def __post_init__(self):
         self.times_s = np.asarray(self.times_s, dtype=float).ravel()
@@ -76,7 +77,7 @@ class Strip:
         if len(self.times_s) < 2:
             raise InputError(f"strip {self.id!r}: at least 2 trajectory samples are needed, found {len(self.times_s)}")
         self.samples = SampledTrajectory.from_opk(self.times_s, self.positions_m, self.opk_rad,
-                                                  min(self.interpolation_order, len(self.times_s) - 1))
+                                                  min(self.interpolation_degree, len(self.times_s) - 1))
         self.t_mid = 0.5 * (self.times_s[0] + self.times_s[-1])
         self.half_span = 0.5 * (self.times_s[-1] - self.times_s[0])
 
@@ -123,7 +124,7 @@ class TrajectoryModel:
     def _pose_function(self, manifolds):
         def build():
             blocks = [ca.SX.sym(f"block{i}", m.ambient_dim) for i, m in enumerate(manifolds)]
-            data = ca.SX.sym("data", max(self.n_pose_data, 1))
+            data = ca.SX.sym("data", max(self.pose_data.size, 1))
             position, rotation = self.pose_sx(blocks, data)
             name = "trajectory_pose_" + "_".join(str(k).replace("-", "m") for k in self.key)  # a C identifier
             return ca.Function(name, [*blocks, data], [position, rotation])

@@ -223,7 +223,7 @@ def test_ortho_of_a_strip_image_of_a_utm_project_in_its_enu_frame(scene, tmp_pat
     strip flown in an ENU frame, its samples written in UTM (map attitudes) for the project."""
     from pyproj import Transformer
 
-    from pushbroom.geodesy.attitude import enu_opk_to_map_opk
+    from pushbroom.geodesy.attitude import map_opk_from_enu_opk
     from pushbroom.geodesy.crs import ComputationFrame
     from pushbroom.georef.adapters import InFrameSensor
 
@@ -243,7 +243,7 @@ def test_ortho_of_a_strip_image_of_a_utm_project_in_its_enu_frame(scene, tmp_pat
 
     samples = inner.trajectory
     position_utm = enu.from_frame(samples.positions_m)
-    opk_map = enu_opk_to_map_opk(enu, position_utm, np.array([opk_from_rotation(m) for m in samples.rotations]))
+    opk_map = map_opk_from_enu_opk(enu, position_utm, np.array([opk_from_rotation(m) for m in samples.rotations]))
     project = tmp_path / "utm_project"
     _strip_project(project, inner, gnss_offset=(3.0, -2.0, 1.5))
     toml = (project / "project.toml").read_text().replace('crs = "local"', 'crs = "EPSG:32632"')
@@ -427,3 +427,25 @@ def test_the_orthoimage_follows_the_umask(scene, tmp_path, mask):
         assert main(["ortho", str(scene.frame_image), "--model", str(_frame_model_file(scene, tmp_path / "f.toml")),
                      "--dem", str(scene.dem_path), "--resolution", "4.0", "--out", str(out), "--quiet"]) == 0
     assert mode(out) == expected
+
+
+def test_the_adjusted_images_csv_is_read_by_the_schema_naming_file_line_and_column(tmp_path):
+    """out/images.csv is read by the project schema: a value out of its range or not a number is
+    refused naming the file, the line and the column, whichever image is asked for."""
+    from frame.errors import ProjectFormatError
+    from pushbroom.commands.ortho import sensor_from_project
+
+    cam = FrameCamera(focal_length_mm=50.0, pixel_size_mm=0.05, width=400, height=300, id="cam")
+    project = tmp_path / "project"
+    _project(project, cam, FrameSensor(cam, TRUE_EO[:3], rotation_matrix(*np.radians(TRUE_EO[3:]))))
+    adjusted = project / "out" / "images.csv"
+    good = adjusted.read_text()
+    sensor, used = sensor_from_project(project, "img1")
+    assert used == str(adjusted)
+    np.testing.assert_allclose(sensor.position, TRUE_EO[:3])
+    for cell, column, expected in (("4000", "omega", "expected a finite number with |value| <= 3600 (deg), found '4000'"),
+                                   ("abc", "omega", "expected a number, found 'abc'")):
+        adjusted.write_text(good + "img2,cam,500900.0,5000600.0,1500.0," + cell + ",0,0\n")
+        with pytest.raises(ProjectFormatError, match=re.escape(f"line 3, column '{column}': {expected}")) as info:
+            sensor_from_project(project, "img1")
+        assert info.value.path == str(adjusted)

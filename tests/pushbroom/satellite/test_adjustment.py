@@ -133,7 +133,8 @@ def test_rigorous_residuals_are_pixels_of_the_line_sensor_model(rigorous_block):
     problem.parameter_sets["points"].values[:] = truth_xyz
     problem.parameter_sets[SATELLITE_SET].values[:] = corrections
     component.refresh(problem)  # the refraction shift at the true points
-    residual, _ = group.kind.evaluate([corrections[group.indices[0]], truth_xyz[group.indices[1]]], group.data)
+    residual, _ = group.kind.evaluate([corrections[group.indices[0]], truth_xyz[group.indices[1]]], group.data,
+                                      constants=constant_rows(problem, group))
     ecef = sim.ground_xyz @ sim.frame.frame_from_ecef + sim.frame.origin_ecef_m
     expected = []
     for image_id, model, truth in zip(sim.image_ids, sim.models, sim.truth):
@@ -145,30 +146,38 @@ def test_rigorous_residuals_are_pixels_of_the_line_sensor_model(rigorous_block):
 
 
 def observation_group(sim, correction, name, seed):
-    """The observation group ``name`` of a simulated block, and its points moved by a few metres."""
+    """The observation group ``name`` of a simulated block, its points moved by a few metres, and
+    the rows of its constant sets for every observation."""
     component = SatelliteImagesComponent(satellite_images(sim, correction), sim.frame, 0.1)
     assembly = assemble(ground_points(sim, CORNERS), [component])
     group = assembly.problem.group(name)
     rng = np.random.default_rng(seed)
     points = assembly.problem.parameter_sets["points"].values[group.indices[1]] + rng.normal(0, 3, (len(group.data), 3))
-    return group, points, rng
+    return group, points, rng, constant_rows(assembly.problem, group)
+
+
+def constant_rows(problem, group):
+    """The rows of a group's constant sets for every observation."""
+    return [problem.constant_sets[c].values[index] for c, index in zip(group.constant_sets, group.constant_indices)]
 
 
 def test_rigorous_kind_jacobians_match_finite_differences(rigorous_block):
-    group, points, rng = observation_group(rigorous_block, "attitude_position", SATELLITE_GROUP, 0)
+    group, points, rng, constants = observation_group(rigorous_block, "attitude_position", SATELLITE_GROUP, 0)
     n = len(group.data)
     corrections = np.column_stack([rng.normal(0, 1e-4, (n, 3)), rng.normal(0, 1e-6, (n, 3)), rng.normal(0, 5, (n, 3))])
     # Steps large enough that the rounding of the Earth-centred coordinates (1e-9 m of 7e6 m) stays
     # far below the differences: 1e-7 rad, 1e-7 rad/s, 1 mm of position offset, 10 cm of ground.
     steps = [[1e-7] * 3 + [1e-7] * 3 + [1e-3] * 3, [1e-1] * 3]
-    assert_jacobians_match(group.kind, [corrections, points], group.data, steps, rtol=1e-5)
+    assert_jacobians_match(group.kind, [corrections, points], group.data, steps, rtol=1e-5, constants=constants)
 
 
 def test_rpc_kind_is_the_corrected_rpc_of_the_geodetic_point_and_matches_finite_differences(rpc_block):
     sim = rpc_block
-    group, points, rng = observation_group(sim, "affine", RPC_GROUP, 1)
+    group, points, rng, constants = observation_group(sim, "affine", RPC_GROUP, 1)
     corrections = rng.normal(0, 2.0, (len(group.data), 6))
-    residual, _ = group.kind.evaluate([corrections, points], group.data)
+    # The constant rows of every observation: its image's RPC and the block's computation frame.
+    assert group.constant_sets == ["rpc_models", "computation_frame"] and group.data.shape == (len(group.data), 2)
+    residual, _ = group.kind.evaluate([corrections, points], group.data, constants=constants)
     from pushbroom.geodesy.crs import geodetic_from_ecef
 
     lon, lat, h = geodetic_from_ecef(points @ sim.frame.frame_from_ecef + sim.frame.origin_ecef_m)
@@ -178,7 +187,8 @@ def test_rpc_kind_is_the_corrected_rpc_of_the_geodetic_point_and_matches_finite_
         np.testing.assert_allclose(residual[i], np.array([col, row]).ravel() - observed[i], atol=1e-8)
     # 1 m of ground: the RPC's own rounding (1e-9 px of 1500 px) stays below the differences; the
     # weakest entry (d col / d Z of views pitched along the track) still sees it at 1e-6
-    assert_jacobians_match(group.kind, [corrections, points], group.data, [[1e-3] * 6, [1.0] * 3], rtol=1e-5)
+    assert_jacobians_match(group.kind, [corrections, points], group.data, [[1e-3] * 6, [1.0] * 3], rtol=1e-5,
+                           constants=constants)
 
 
 def test_a_block_without_control_is_singular_and_named(rigorous_block):
