@@ -240,7 +240,7 @@ def _smooth_line_model_file(folder, crs):
     positions = np.column_stack([300.0 + 60.0 * t, np.full(t.shape, 500.0), np.full(t.shape, 1500.0)])
     if crs != "local":
         positions[:, :2] += (500_000.0, 5_000_000.0)
-    trajectory = SampledTrajectory.from_opk(t, positions, np.tile([0.01, 0.02, 0.03], (len(t), 1)), order=3)
+    trajectory = SampledTrajectory.from_opk(t, positions, np.tile([0.01, 0.02, 0.03], (len(t), 1)), degree=3)
     opk = np.degrees([opk_from_rotation(m) for m in trajectory.rotations])
     (folder / "traj.csv").write_text("time,x,y,z,omega,phi,kappa\n" + "".join(
         ",".join(repr(float(v)) for v in (ti, *p, *a)) + "\n" for ti, p, a in zip(t, positions, opk)))
