@@ -204,7 +204,7 @@ def _metadata_heights_of_model_file(path):
 
 
 def _from_project(folder, args) -> FitSource:
-    from ..compare.apriori import height_range
+    from ..rpc.fit import height_range
     from ..compare.geodetic import GeodeticMapping
     from ..georef.adapters import InFrameSensor
     from ..project import read_project

@@ -33,7 +33,7 @@ from ..linescan.image_model import line_image_model
 from ..linescan.sensor import image_datation
 from ..rpc.fit import fit_rpc_to_sensor
 
-__all__ = ["AprioriImage", "apriori_images", "height_range", "fit_image_rpc", "ImageRpc"]
+__all__ = ["AprioriImage", "apriori_images", "fit_image_rpc", "ImageRpc"]
 
 
 @dataclass
@@ -113,15 +113,6 @@ def apriori_images(block) -> list:
     return [_frame_image(block, k) for k in range(len(block.images))]
 
 
-def height_range(z, margin_fraction: float = 0.1, minimum_margin_m: float = 20.0):
-    """(z_min, z_max) of the block's given points, widened by 10 % of their range, at least 20 m each side."""
-    z = np.asarray(z, dtype=float)
-    z = z[np.isfinite(z)]
-    low, high = float(z.min()), float(z.max())
-    margin = max(margin_fraction * (high - low), minimum_margin_m)
-    return low - margin, high + margin
-
-
 @dataclass
 class ImageRpc:
     """An RPC fitted to one image's a priori model, with its fit report (None and a reason on failure)."""
@@ -161,7 +152,7 @@ def fit_image_rpc(image: AprioriImage, mapping, heights, **fit_options) -> Image
     mapping : GeodeticMapping
         Block coordinates <-> lon, lat, h.
     heights : (float, float)
-        Lowest and highest ellipsoidal height (m) the RPC must cover (:func:`height_range` of the
+        Lowest and highest ellipsoidal height (m) the RPC must cover (:func:`pushbroom.rpc.fit.height_range` of the
         points' heights through ``mapping``).
     **fit_options
         Passed to :func:`pushbroom.rpc.fit.fit_rpc_to_sensor` (grid, check_grid, regularisation).

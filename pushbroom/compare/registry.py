@@ -124,7 +124,8 @@ def _rigorous(context, control, check):
 
 
 def _rpc(context, control, check):
-    from .apriori import apriori_images, fit_image_rpc, height_range
+    from ..rpc.fit import height_range
+    from .apriori import apriori_images, fit_image_rpc
     from .geodetic import GeodeticMapping
     from .rpc_engine import evaluate_rpc
 

@@ -44,7 +44,7 @@ from frame.errors import InputError, NotSolvableError
 
 from .model import OFFSET_LIMITS, RPC, monomials
 
-__all__ = ["fit_rpc", "fit_rpc_to_sensor", "FitReport", "ground_grid", "REGULARISATION_CANDIDATES"]
+__all__ = ["height_range", "fit_rpc", "fit_rpc_to_sensor", "FitReport", "ground_grid", "REGULARISATION_CANDIDATES"]
 
 #: lambda tried by ``regularisation="auto"`` (relative to the mean diagonal of the normal equations)
 REGULARISATION_CANDIDATES = (1e-12, 1e-11, 1e-10, 1e-9, 1e-8, 1e-7, 1e-6)
@@ -396,3 +396,12 @@ def fit_rpc_to_sensor(sensor, heights, first_row: float = 0.0, grid=(15, 15, 7),
     rpc, lam = _fit_nodes(nodes, bounds, regularisation, iterations, validation, int(sensor.width), int(sensor.height))
     check = _localized(sensor, _image_grid(sensor, check_grid, rows, layers, "centres"), centre)
     return rpc, _report(rpc, lam, nodes, check)
+
+
+def height_range(z, margin_fraction: float = 0.1, minimum_margin_m: float = 20.0):
+    """(z_min, z_max) (of a block's points, for the RPCs fitted to its images), widened by 10 % of their range, at least 20 m each side."""
+    z = np.asarray(z, dtype=float)
+    z = z[np.isfinite(z)]
+    low, high = float(z.min()), float(z.max())
+    margin = max(margin_fraction * (high - low), minimum_margin_m)
+    return low - margin, high + margin

@@ -433,9 +433,9 @@ class SatelliteImagesComponent(ImageComponent):
         ``q``: the cofactors (None without covariances: sigmas and w-tests are then nan/None).
         RPCs fitted to refined rigorous models cover the ellipsoidal heights of the block's
         adjusted points, widened by 10 % of their range and at least 100 m each side
-        (:func:`pushbroom.compare.apriori.height_range`).
+        (:func:`pushbroom.rpc.fit.height_range`).
         """
-        from ..compare.apriori import height_range
+        from ..rpc.fit import height_range
 
         s0 = sigma0 if np.isfinite(sigma0) else 1.0
         heights_m = height_range(self.geodetic_heights(problem.parameter_sets["points"].values),

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from helpers.shared_data import shared_data
-from pushbroom.compare.apriori import apriori_images, fit_image_rpc, height_range
+from pushbroom.compare.apriori import apriori_images, fit_image_rpc
+from pushbroom.rpc.fit import height_range
 from pushbroom.compare.geodetic import GeodeticMapping
 from pushbroom.linescan.trajectory import Strip
 from pushbroom.rpc.fit import fit_rpc
