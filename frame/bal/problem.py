@@ -19,7 +19,7 @@ from ..adjustment.problem import ParameterSet, Problem, ResidualGroup
 from ..errors import InputError, ProjectFormatError
 from ..rotation import rotation_from_rotvec, rotvec_from_rotation
 from .reader import BalData
-from .residuals import bal_projection_kind
+from .residuals import BAL_OBSERVATION_DATA, bal_projection_kind
 
 __all__ = ["BalProblem", "build_bal_problem", "bal_cameras", "pose_from_bal", "bal_from_pose", "check_start",
            "START_MAGNITUDE_LIMIT"]
@@ -71,7 +71,7 @@ def build_bal_problem(data: BalData) -> BalProblem:
             kind=bal_projection_kind(),
             parameter_sets=["cameras", "intrinsics", "points"],
             indices=[data.camera_index, data.camera_index, data.point_index],
-            data=data.observations,
+            data=BAL_OBSERVATION_DATA.pack(len(data.observations), observed=data.observations),
             sigma=1.0,
         )
     )

@@ -14,7 +14,6 @@ from dataclasses import replace
 import numpy as np
 
 from frame.adjustment.statistics import difference_table
-from frame.block import GroundPointTable
 
 __all__ = ["GROUND_AXES", "PIXEL_AXES", "ObservationArrays", "pixel_error_table", "ground_error_table",
            "rigorous_ground_tables", "block_with_points"]
@@ -80,7 +79,4 @@ def rigorous_ground_tables(block, bundle, result, reference) -> dict:
 def block_with_points(block, keep: np.ndarray):
     """The block (frame or pushbroom) with only the ground points ``keep`` (indices); the image
     observations of the others remain, as tie points."""
-    gp = block.ground_points
-    table = GroundPointTable(ids=np.asarray(gp.ids)[keep], xyz=np.asarray(gp.xyz)[keep],
-                             sigma=np.asarray(gp.sigma)[keep], role=np.asarray(gp.role)[keep])
-    return replace(block, ground_points=table)
+    return replace(block, ground_points=block.ground_points.subset(keep))

@@ -37,6 +37,7 @@ from frame.block import AdjustmentSettings, FrameBlock, GroundPointTable
 from frame.errors import ProjectFormatError
 
 from ..geodesy.block_frame import to_computation_frame, validate_crs
+from .correlations import covariance_of_rows
 from .frame_reader import PUSHBROOM_REFUSAL, empty_frame_part, read_frame_part
 from .navigation import read_navigation
 from .parts import ImagePoints, ProjectContext
@@ -117,7 +118,7 @@ def read_project(folder):
     block = FrameBlock(name=name, crs=crs, cameras=frame.cameras, images=frame.images, ground_points=ground_points,
                        observations=observations.get(frame.file, points.take(np.zeros(0, dtype=np.int64))),
                        settings=settings, default_image_sigma_px=image_sigma,
-                       object_space=object_space, satellite=satellite_part)
+                       object_space=object_space, satellite=satellite_part, gnss_imu=frame.gnss_imu)
     if block.object_space == "map_projection":
         return block  # map coordinates kept, computed as if Cartesian (with the known corrections)
     return to_computation_frame(block, folder=folder)
@@ -132,7 +133,7 @@ def _linescan_block(context, name, settings, image_sigma, linescan, frame, satel
     if frame is not None:
         empty = GroundPointTable(np.zeros(0, str), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, str))
         frame_block = FrameBlock(name, context.crs, frame.cameras, frame.images, empty, observations[frame.file],
-                                 settings, image_sigma)
+                                 settings, image_sigma, gnss_imu=frame.gnss_imu)
     block = LinescanBlock(name=name, crs=context.crs, sensors=linescan.sensors, strips=linescan.strips,
                           images=linescan.images, ground_points=ground_points, observations=observations[linescan.file],
                           trajectory=linescan.trajectory, settings=settings, default_image_sigma_px=image_sigma,
@@ -241,7 +242,8 @@ def _read_ground_points(folder: Path, parsed_crs) -> GroundPointTable:
     cells = coordinate_cells(parsed_crs)
     xyz = np.column_stack([GROUND_POINTS.values(table, c, cell) for c, cell in zip("xyz", cells)]).reshape(-1, 3)
     sigma = np.column_stack([GROUND_POINTS.values(table, f"sigma_{c}") for c in "xyz"]).reshape(-1, 3)
-    return GroundPointTable(ids=ids, xyz=xyz, sigma=sigma, role=GROUND_POINTS.values(table, "role"))
+    return GroundPointTable(ids=ids, xyz=xyz, sigma=sigma, role=GROUND_POINTS.values(table, "role"),
+                            covariance=covariance_of_rows(table, GROUND_POINTS, sigma))
 
 
 def _read_image_points(folder: Path, default_sigma: float) -> ImagePoints:
