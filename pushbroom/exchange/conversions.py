@@ -222,14 +222,13 @@ def _check_free(names) -> None:
 
 
 def _ground_points(path) -> GroundPointTable:
-    """A ground_points.csv named on the command line (read as the project reads it)."""
-    from ..project.schema import GROUND_POINTS
+    """A ground_points.csv named on the command line, read as the project reads it (local coordinates)."""
+    from ..project.reader import read_ground_points
 
-    table = GROUND_POINTS.read_file(path)
-    table.check_unique("point", what="ground point id")
-    xyz = np.column_stack([GROUND_POINTS.values(table, c) for c in "xyz"]).reshape(-1, 3)
-    sigma = np.column_stack([GROUND_POINTS.values(table, f"sigma_{c}") for c in "xyz"]).reshape(-1, 3)
-    return GroundPointTable(GROUND_POINTS.values(table, "point"), xyz, sigma, GROUND_POINTS.values(table, "role"))
+    path = Path(path)
+    if not path.is_file():
+        raise ProjectFormatError("expected a ground_points.csv file, found none", path=path)
+    return read_ground_points(path, None)
 
 
 def _project_to_colmap(source: Path, target: Path, kind: str, options: ConvertOptions) -> Conversion:
@@ -240,7 +239,7 @@ def _project_to_colmap(source: Path, target: Path, kind: str, options: ConvertOp
     model, ids = model_from_block(export.block, export.point_ids, export.point_xyz, export.point_error_px, where)
     files = binary_model_files(model) if kind == "colmap-binary" else text_model_files(model)
     files[IDS_FILE] = ids
-    notes = []
+    notes = _recorded_note(export.block, options)
     if export.block.computation_frame is not None:
         notes.append(f"the project's crs is {export.block.crs!r}: the model holds the east-north-up computation frame "
                      "at the block centre (docs/geodesy.md), a COLMAP model being Cartesian")
@@ -249,6 +248,14 @@ def _project_to_colmap(source: Path, target: Path, kind: str, options: ConvertOp
         notes.append(f"{dropped} image observation(s) of points without 3D coordinates (seen once) written as 2D "
                      "points without a 3D point")
     return Conversion(target, files, notes)
+
+
+def _recorded_note(block, options: ConvertOptions) -> list:
+    """A note when the EO of images.csv is GNSS/IMU as recorded ([gnss_imu]): antenna and IMU, not the camera."""
+    if options.adjusted or getattr(block, "gnss_imu", None) is None:
+        return []
+    return ["images.csv holds GNSS antenna positions and IMU attitudes ([gnss_imu]): they are written as the "
+            "images' approximate orientation; --adjusted writes the adjusted camera orientation"]
 
 
 # --------------------------------------------------------------------------------------------- cameras of a target
@@ -371,7 +378,7 @@ def _project_to_opk(source: Path, target: Path, kind: str, options: ConvertOptio
     text = opk_text(block.images.ids, block.images.camera_ids, position, opk, sigma, options.layout,
                     None if block.crs == "local" else block.crs)
     target = target if target.suffix else target / "images.opk"
-    return Conversion(target.parent, {target.name: text}, [])
+    return Conversion(target.parent, {target.name: text}, _recorded_note(block, options))
 
 
 def _adjusted_sigmas(source: Path, image_ids) -> np.ndarray:
@@ -487,5 +494,6 @@ def _project_to_patb(source: Path, target: Path, kind: str, options: ConvertOpti
         PATB_FILES["con"]: control_points_text(gp.ids[control], points_to_user(block, gp.xyz[control])),
         PATB_FILES["ori"]: orientations_text(images.ids, position, opk, options.patb_matrix),
     }
-    notes = [f"{len(control)} control point(s) written with their given coordinates; check points are not PAT-B control"]
+    notes = _recorded_note(block, options) + [f"{len(control)} control point(s) written with their given coordinates; "
+                                              "check points are not PAT-B control"]
     return Conversion(target, files, notes)

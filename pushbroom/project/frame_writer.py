@@ -7,7 +7,9 @@ the shortest text that reads back to the same double (Python's ``repr``), so a b
 read again is the same block bit for bit; ids that hold a comma or a double quote, or start with
 ``#``, are quoted as the CSV rules of the format allow.  Free, weighted and fixed values follow the
 sigma convention both ways: a free interior or additional parameter is named in ``free``, a
-weighted one gets its sigma key, a fixed one is the default.
+weighted one gets its sigma key, a fixed one is the default.  Not written (the converters never
+build them): ``[gnss_imu]`` and ``[navigation]``; a block with ``[gnss_imu]`` is refused rather
+than written without it.  Correlated coordinates are written as their ``corr_*`` columns.
 """
 
 from __future__ import annotations
@@ -107,6 +109,22 @@ def frame_project_toml(block, comment: str = "") -> str:
     return toml_text(document, comment or "Frame block (docs/project-format.md version 1)")
 
 
+def _correlation_cells(covariance, sigma) -> tuple:
+    """(header, columns) of corr_xy, corr_xz, corr_yz from covariances (n, 3, 3) (nan rows: none), or ((), [])."""
+    from .correlations import CORRELATION_COLUMNS
+
+    if covariance is None:
+        return [], []
+    covariance, sigma = np.asarray(covariance, dtype=float), np.asarray(sigma, dtype=float)
+    header, columns = [], []
+    for name, a, b in CORRELATION_COLUMNS:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rho = covariance[:, a, b] / (sigma[:, a] * sigma[:, b])
+        header.append(name)
+        columns.append(number_cells(np.where(np.isfinite(rho), rho, np.nan)))
+    return header, columns
+
+
 def images_csv(images) -> str:
     """``images.csv`` of an :class:`frame.block.ImageTable` (angles in degrees); the sigma columns only
     when some value has a sigma."""
@@ -119,6 +137,16 @@ def images_csv(images) -> str:
     if np.any(np.isfinite(sigma)):
         header += ["sigma_x", "sigma_y", "sigma_z", "sigma_omega", "sigma_phi", "sigma_kappa"]
         columns += [number_cells(sigma[:, k]) for k in range(6)]
+    corr_header, corr_columns = _correlation_cells(getattr(images, "position_covariance", None),
+                                                   images.position_sigma)
+    header += corr_header
+    columns += corr_columns
+    if getattr(images, "strip_ids", None) is not None:
+        header.append("strip")
+        columns.append(_ids(images.strip_ids))
+    if getattr(images, "time_s", None) is not None:
+        header.append("time")
+        columns.append(number_cells(images.time_s))
     return _csv(header, columns)
 
 
@@ -141,7 +169,8 @@ def ground_points_csv(ground_points) -> str:
     gp = ground_points
     columns = [_ids(gp.ids), *(number_cells(gp.xyz[:, k]) for k in range(3)),
                *(number_cells(gp.sigma[:, k]) for k in range(3)), [str(r) for r in gp.role]]
-    return _csv(["point", "x", "y", "z", "sigma_x", "sigma_y", "sigma_z", "role"], columns)
+    corr_header, corr_columns = _correlation_cells(getattr(gp, "covariance", None), gp.sigma)
+    return _csv(["point", "x", "y", "z", "sigma_x", "sigma_y", "sigma_z", "role"] + corr_header, columns + corr_columns)
 
 
 def frame_project_files(block, comment: str = "") -> dict:
@@ -151,6 +180,8 @@ def frame_project_files(block, comment: str = "") -> dict:
     if block.computation_frame is not None:
         raise InputError(f"block {block.name!r} is held in the ENU frame of its CRS {block.crs!r}; write it from "
                          "its own coordinates")
+    if getattr(block, "gnss_imu", None) is not None:
+        raise InputError(f"block {block.name!r} has a [gnss_imu] table, which this writer does not write")
     return {
         "project.toml": frame_project_toml(block, comment),
         "images.csv": images_csv(block.images),

@@ -58,7 +58,7 @@ from .schema import (
 from .toml_file import load_toml
 from .validation import KeyPath, SigmaCells, describe
 
-__all__ = ["read_project", "FORMAT_VERSION"]
+__all__ = ["read_project", "read_ground_points", "FORMAT_VERSION"]
 
 PROJECT_FILE = "project.toml"
 
@@ -106,7 +106,7 @@ def read_project(folder):
     linescan, frame, satellite = _parts(context)
     parts = [p for p in (linescan, frame, satellite) if p is not None]
     _check_unique_image_ids(parts, folder)
-    ground_points = _read_ground_points(folder, parsed_crs)
+    ground_points = read_ground_points(folder, parsed_crs)
     points = _read_image_points(folder, image_sigma)
     observations = _split_observations(points, parts)
     satellite_part = None if satellite is None else satellite.block_part(observations[satellite.file])
@@ -235,7 +235,9 @@ def _check_unique_image_ids(parts: list, folder: Path) -> None:
                     path=folder / later.file, line=int(later.lines[k]), column="image")
 
 
-def _read_ground_points(folder: Path, parsed_crs) -> GroundPointTable:
+def read_ground_points(folder: Path, parsed_crs) -> GroundPointTable:
+    """``ground_points.csv`` of the project ``folder`` (or that file itself), in the CRS ``parsed_crs``
+    (None: ``"local"``), with the covariances of correlated rows."""
     table = GROUND_POINTS.read(folder)
     ids = GROUND_POINTS.values(table, "point")
     table.check_unique("point", what="ground point id")

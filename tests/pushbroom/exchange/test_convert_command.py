@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import shutil
 
+import numpy as np
+
 import pytest
 
 from pushbroom.cli import main
@@ -79,3 +81,22 @@ def test_help_lists_every_option(capsys):
                    "--columns", "--delimiter", "--angle-unit", "--camera", "--cameras", "--control-sigma",
                    "--patb-matrix"):
         assert option in text
+
+
+def test_ground_points_keep_their_correlations(block, tmp_path):
+    """--ground-points is read as the project reads it: correlated control stays correlated."""
+    from pushbroom.project import read_project
+
+    rows = (block / "ground_points.csv").read_text().splitlines()
+    lines = [rows[0] + ",corr_xy"] + [r + (",0.35" if r.endswith("control") else ",") for r in rows[1:]]
+    ground = tmp_path / "ground_points.csv"
+    ground.write_text("\n".join(lines) + "\n")
+    assert main(["convert", str(block), str(tmp_path / "model"), "--to-format", "colmap-text"]) == 0
+    assert main(["convert", str(tmp_path / "model"), str(tmp_path / "back"), "--pixel-size", "0.012",
+                 "--ground-points", str(ground)]) == 0
+    project = tmp_path / "with_correlations"
+    shutil.copytree(block, project)
+    shutil.copy(ground, project / "ground_points.csv")
+    given, back = read_project(project).ground_points, read_project(tmp_path / "back").ground_points
+    assert given.covariance is not None and back.covariance is not None
+    np.testing.assert_allclose(back.covariance, given.covariance, rtol=1e-15, equal_nan=True)
