@@ -124,13 +124,14 @@ def _rigorous(context, control, check):
 
 
 def _rpc(context, control, check):
-    from .apriori import apriori_images, fit_image_rpc, height_range
+    from ..rpc.fit import height_range
+    from .apriori import apriori_images, fit_image_rpc
     from .geodetic import GeodeticMapping
     from .rpc_engine import evaluate_rpc
 
     if "rpc" not in context.cache:  # the a priori models do not depend on the control: fit once
         mapping = GeodeticMapping.for_block(context.block, context.local_origin)
-        heights = height_range(context.reference[:, 2])
+        heights = height_range(mapping.to_geodetic(context.reference)[2])  # ellipsoidal
         fits = [fit_image_rpc(image, mapping, heights) for image in apriori_images(context.block)]
         context.cache["rpc"] = (mapping, fits)
         reports = [f.report for f in fits if f.report is not None]

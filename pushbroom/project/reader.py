@@ -58,7 +58,7 @@ from .schema import (
 from .toml_file import load_toml
 from .validation import KeyPath, SigmaCells, describe
 
-__all__ = ["read_project", "FORMAT_VERSION"]
+__all__ = ["read_project", "read_ground_points", "FORMAT_VERSION"]
 
 PROJECT_FILE = "project.toml"
 
@@ -106,7 +106,7 @@ def read_project(folder):
     linescan, frame, satellite = _parts(context)
     parts = [p for p in (linescan, frame, satellite) if p is not None]
     _check_unique_image_ids(parts, folder)
-    ground_points = _read_ground_points(folder, parsed_crs)
+    ground_points = read_ground_points(folder, parsed_crs)
     points = _read_image_points(folder, image_sigma)
     observations = _split_observations(points, parts)
     satellite_part = None if satellite is None else satellite.block_part(observations[satellite.file])
@@ -118,7 +118,7 @@ def read_project(folder):
     block = FrameBlock(name=name, crs=crs, cameras=frame.cameras, images=frame.images, ground_points=ground_points,
                        observations=observations.get(frame.file, points.take(np.zeros(0, dtype=np.int64))),
                        settings=settings, default_image_sigma_px=image_sigma,
-                       object_space=object_space, satellite=satellite_part)
+                       object_space=object_space, satellite=satellite_part, gnss_imu=frame.gnss_imu)
     if block.object_space == "map_projection":
         return block  # map coordinates kept, computed as if Cartesian (with the known corrections)
     return to_computation_frame(block, folder=folder)
@@ -133,7 +133,7 @@ def _linescan_block(context, name, settings, image_sigma, linescan, frame, satel
     if frame is not None:
         empty = GroundPointTable(np.zeros(0, str), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, str))
         frame_block = FrameBlock(name, context.crs, frame.cameras, frame.images, empty, observations[frame.file],
-                                 settings, image_sigma)
+                                 settings, image_sigma, gnss_imu=frame.gnss_imu)
     block = LinescanBlock(name=name, crs=context.crs, sensors=linescan.sensors, strips=linescan.strips,
                           images=linescan.images, ground_points=ground_points, observations=observations[linescan.file],
                           trajectory=linescan.trajectory, settings=settings, default_image_sigma_px=image_sigma,
@@ -235,7 +235,9 @@ def _check_unique_image_ids(parts: list, folder: Path) -> None:
                     path=folder / later.file, line=int(later.lines[k]), column="image")
 
 
-def _read_ground_points(folder: Path, parsed_crs) -> GroundPointTable:
+def read_ground_points(folder: Path, parsed_crs) -> GroundPointTable:
+    """``ground_points.csv`` of the project ``folder`` (or that file itself), in the CRS ``parsed_crs``
+    (None: ``"local"``), with the covariances of correlated rows."""
     table = GROUND_POINTS.read(folder)
     ids = GROUND_POINTS.values(table, "point")
     table.check_unique("point", what="ground point id")

@@ -59,7 +59,7 @@ __all__ = [
     "SELF_CALIBRATION_DEGREE_MAXIMUM", "coordinate_cells",
     # project.toml
     "FORMAT_VERSION", "PROJECT", "DEFAULTS", "ADJUSTMENT", "NAVIGATION", "CAMERA", "SENSOR_TYPES", "SENSOR_KIND",
-    "LINESCAN_SENSOR", "LINE", "TRAJECTORY", "RPC_SENSOR", "SATELLITE_SENSOR", "RPC_CORRECTIONS",
+    "LINESCAN_SENSOR", "LINE", "TRAJECTORY", "GNSS_IMU", "GNSS_IMU_FREE", "STRIP_CORRECTIONS", "RPC_SENSOR", "SATELLITE_SENSOR", "RPC_CORRECTIONS",
     "SATELLITE_CORRECTIONS", "ROBUST_CHOICES", "OBJECT_SPACES", "TRAJECTORY_MODELS", "FRAME_FREE", "SENSOR_FREE",
     "LINE_FREE", "DEFAULT_IMAGE_SIGMA_PX", "SIGMA_PX", "SIGMA_MM", "SELF_CALIBRATION_VALUE", "SELF_CALIBRATION_SIGMA",
     "SENSOR_KIND_KEYS",
@@ -67,7 +67,7 @@ __all__ = [
     "EO_COLUMNS", "EO_SIGMA_COLUMNS", "OPK_COLUMNS", "NAV_COLUMNS", "CORRELATION", "IMAGES", "GROUND_POINTS", "IMAGE_POINTS", "STRIPS", "TRAJECTORY_CSV",
     "LINE_TIMES", "SATELLITE_IMAGES", "ROLES",
     # CSV files of the command line
-    "ADJUSTED_IMAGES", "georef_ground_points", "GEOREF_PIXELS", "RPC_GROUND_POINTS", "RPC_IMAGE_POINTS", "RPC_CONTROL",
+    "ADJUSTED_IMAGES", "ADJUSTED_POINTS", "EXCHANGE_IDS", "georef_ground_points", "GEOREF_PIXELS", "RPC_GROUND_POINTS", "RPC_IMAGE_POINTS", "RPC_CONTROL",
     # sensor model files
     "TRAJECTORY_SAMPLES", "MODEL_TYPE_KEY", "FRAME_MODEL", "LINESCAN_MODEL", "RPC_MODEL", "EMPIRICAL_MODELS",
     "SATELLITE_MODEL",
@@ -176,6 +176,23 @@ NAVIGATION = Table((
                                   "a 3 x 3 matrix (an array of 3 rows of 3 numbers)")),
 ))
 
+#: ``[gnss_imu]``: how the GNSS/IMU observations of images.csv were recorded (:mod:`frame.gnss_imu`).
+GNSS_IMU_FREE = ("lever_arm", "boresight")
+STRIP_CORRECTIONS = ("none", "shift", "shift_drift")
+LEVER_ARM_M = Range(-100.0, 100.0, "m")
+GNSS_IMU = Table((
+    Key("lever_arm", Array(Number(LEVER_ARM_M), 3, "an array of 3 lengths (m, image system x, y, z)"),
+        [0.0, 0.0, 0.0]),
+    Key("lever_arm_sigma", Array(Number(sigma_range("m")), 3, "an array of 3 sigmas (m; 0 fixed)"), [0.0, 0.0, 0.0]),
+    Key("boresight", Array(Number(ANGLE_DEG), 3, "an array of 3 angles (deg, omega, phi, kappa)"), [0.0, 0.0, 0.0]),
+    Key("boresight_sigma", Array(Number(sigma_range("deg")), 3, "an array of 3 sigmas (deg; 0 fixed)"),
+        [0.0, 0.0, 0.0]),
+    Key("free", Names(GNSS_IMU_FREE), []),
+    Key("strip_correction", Choice(STRIP_CORRECTIONS), "none"),
+    Key("strip_shift_sigma", Number(sigma_range("m", fixed=False))),
+    Key("strip_drift_sigma", Number(sigma_range("m/s", fixed=False))),
+))
+
 #: ``[[cameras]]``: keys with spec None depend on the self-calibration set (read by the frame reader).
 CAMERA = Table((
     Key("id", String("camera id"), REQUIRED, "a string"),
@@ -260,6 +277,7 @@ PROJECT = Table((
     Key("adjustment", ADJUSTMENT),
     Key("cameras", TableArray("cameras")),
     Key("navigation", NAVIGATION),
+    Key("gnss_imu", GNSS_IMU),
     Key("sensors", TableArray("sensors")),
     Key("trajectory", TRAJECTORY),
 ))
@@ -295,8 +313,11 @@ _ATTITUDES = (OPK_COLUMNS + tuple(f"sigma_{c}" for c in OPK_COLUMNS),
 CORRELATION = NumberCells(Range(-1.0, 1.0), allow_empty=True)
 _CORRELATIONS = tuple(Column(c, CORRELATION, required=False) for c in ("corr_xy", "corr_xz", "corr_yz"))
 
+#: The flight line and exposure time of an image, for the strips' GNSS corrections of ``[gnss_imu]``.
+_STRIP_TIME = (Column("strip", IdCells(), required=False), Column("time", NumberCells(TIME_S), required=False))
+
 IMAGES = CsvSchema("images.csv", (Column("image", IdCells()), Column("camera", IdCells())) + _eo_columns()
-                   + _CORRELATIONS, _ATTITUDES)
+                   + _CORRELATIONS + _STRIP_TIME, _ATTITUDES)
 
 GROUND_POINTS = CsvSchema("ground_points.csv", (
     Column("point", IdCells()),
@@ -357,6 +378,29 @@ ADJUSTED_IMAGES = CsvSchema("out/images.csv", (
     Column("image", IdCells()),
     Column("camera", IdCells(), required=False),
 ) + _ADJUSTED_EO)
+
+
+#: ``DIR/out/points.csv`` of ``pushbroom adjust``: the adjusted points in the project CRS (x, y, z
+#: read by :func:`coordinate_cells`), their posterior sigmas (empty: undetermined) and role.
+ADJUSTED_POINTS = CsvSchema("out/points.csv", (
+    Column("point", IdCells()),
+    *(Column(c, NumberCells(COORDINATE_M)) for c in "xyz"),
+    *(Column(f"sigma_{c}", _SIGMA_M, required=False) for c in "xyz"),
+    Column("role", ChoiceCells(ROLES + ("tie",))),
+))
+
+#: ``project_ids.csv`` beside a COLMAP model that ``pushbroom convert`` exported: the project id of
+#: every CAMERA_ID and POINT3D_ID, each point with one of its observations (image, col, row; empty
+#: for cameras) by which the model is checked to still number its points so
+#: (docs/exchange-formats.md).
+EXCHANGE_IDS = CsvSchema("project_ids.csv", (
+    Column("kind", ChoiceCells(("camera", "point"))),
+    Column("colmap_id", CountCells(0, 10 ** 15 - 1, what="an integer COLMAP id")),
+    Column("project_id", IdCells()),
+    Column("image", IdCells(allow_empty=True)),
+    Column("col", NumberCells(PIXEL_PX, allow_empty=True)),
+    Column("row", NumberCells(PIXEL_PX, allow_empty=True)),
+))
 
 
 def georef_ground_points(geographic: bool) -> CsvSchema:
