@@ -211,7 +211,10 @@ def _point_cofactors_compiled(st, eliminated, w_incidence, v_inv, q: Cofactors):
     """Q_re per incidence and Q_pp per block with the compiled kernels (Q_rr blocks read in place).
 
     Q_re[i] = -sum_j Q_rr[node_i, node_j] Y_j over the incidences j of the block of incidence i,
-    Q_pp = V^-1 - sum_i Y_i^T Q_re[i]; the Q_rr blocks are read from the slots of S.
+    Q_pp = V^-1 - sum_i Y_i^T Q_re[i].  The pairs (i, j) sharing a block are the structure's
+    Schur pairs, each stored once with the slot of its Q_rr block B = Q_rr[node_i, node_j]: it
+    adds B Y_j to incidence i and B^T Y_i to incidence j (once for a pair of an incidence with
+    itself), reading B from the slots of S or from their transposed copy.
     """
     d = eliminated.dim
     y = []
@@ -219,21 +222,24 @@ def _point_cofactors_compiled(st, eliminated, w_incidence, v_inv, q: Cofactors):
         out = np.empty_like(w)
         kernels.matmul_gather_scatter(w, v_inv, points, out, overwrite=True)  # Y_i = W_i V_p^-1
         y.append(out)
+    cross = [np.zeros((len(points), s.tangent_dim, d)) for (points, _), s in zip(eliminated.incidences, st.reduced_sets)]
+    for sa, sb, ia, ib, slots, pair in eliminated.schur_pairs:
+        ka, kb = st.reduced_sets[sa].tangent_dim, st.reduced_sets[sb].tangent_dim
+        base = slots * (ka * kb)
+        kernels.strided_block_matmul(q.reduced_slots[pair], base, kb, ka, y[sb], ib, cross[sa], ia, sign=-1.0)
+        mirror = np.flatnonzero(ia != ib) if sa == sb else None
+        if mirror is not None and len(mirror) == 0:
+            continue
+        transposed = q._transposed_slots(pair)
+        if mirror is None:
+            kernels.strided_block_matmul(transposed, base, ka, kb, y[sa], ia, cross[sb], ib, sign=-1.0)
+        else:
+            kernels.strided_block_matmul(transposed, base[mirror], ka, kb, y[sa], ia[mirror], cross[sb], ib[mirror],
+                                         sign=-1.0)
     q_pp = v_inv.copy()
-    cross = []
-    for sa, (points_a, nodes_a) in enumerate(eliminated.incidences):
-        ka = st.reduced_sets[sa].tangent_dim
-        acc = np.zeros((len(points_a), ka, d))
-        for sb, (points_b, nodes_b) in enumerate(eliminated.incidences):
-            ia, ib = incidence_pairs(points_a, points_b, same=False)
-            if len(ia) == 0:
-                continue
-            for selection, array, base, ld in q.block_parts(sa, nodes_a[ia], sb, nodes_b[ib]):
-                a, b = (ia, ib) if selection is None else (ia[selection], ib[selection])
-                kernels.strided_block_matmul(array, base, ld, ka, y[sb], b, acc, a, sign=-1.0)
-        cross.append(acc)
+    for sa, (points_a, _) in enumerate(eliminated.incidences):
         kernels.matmul_gather_scatter(
-            y[sa], acc, np.arange(len(acc)), q_pp, out_index=points_a, sign=-1.0, transpose_a=True
+            y[sa], cross[sa], np.arange(len(cross[sa])), q_pp, out_index=points_a, sign=-1.0, transpose_a=True
         )
     q_pp = 0.5 * (q_pp + q_pp.transpose(0, 2, 1))
     return cross, q_pp

@@ -33,7 +33,7 @@ from ..errors import InputError
 from .covariance import Cofactors
 from .normal_equations import Linearization, NormalEquationStructure
 from .problem import Problem
-from .reliability import ALPHA0, BETA0, DELTA0, MIN_REDUNDANCY, ObservationTests, observation_tests
+from .reliability import ALPHA0, BETA0, DELTA0, MIN_REDUNDANCY, observation_tests
 
 __all__ = ["GroupStatistics", "AdjustmentStatistics", "adjustment_statistics", "redundancy_of", "sigma0_of",
            "component_contributions"]

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from frame.adjustment.solver import SolverOptions
+from frame.adjustment.statistics import AdjustmentStatistics
 from frame.errors import InputError
 
 from .block import GroundControl, ImagePoints, adjust_rpc_block
@@ -78,6 +79,9 @@ class Refinement:
     export_error_px : float
         0 when the export is exact, else the fit's maximum error.
     converged : bool
+    statistics : AdjustmentStatistics
+        The core's statistics of the refinement (redundancy numbers, w-tests and minimal
+        detectable blunders of every control point).
     """
 
     rpc: RPC
@@ -88,6 +92,7 @@ class Refinement:
     sigma0: float
     export_error_px: float
     converged: bool
+    statistics: AdjustmentStatistics = None
 
 
 def refine(rpc: RPC, control, model: str = "affine", options: SolverOptions | None = None, **export_options) -> Refinement:
@@ -132,4 +137,5 @@ def refine(rpc: RPC, control, model: str = "affine", options: SolverOptions | No
         sigma0=result.sigma0,
         export_error_px=float(result.export_error_px[0]),
         converged=result.converged,
+        statistics=result.statistics,
     )

@@ -72,6 +72,13 @@ def test_noisy_control_gives_plausible_sigmas(rpc_data):
     assert 0.6 < result.sigma0 < 1.4
     assert np.all(np.abs(result.correction - truth) < 4 * result.correction_sigma + 1e-12)
     assert np.all(result.correction_sigma > 0)
+    # The core's statistics of the refinement: 40 points x 2 coordinates, 6 corrections (the
+    # ground points are fixed), so r = 74 and the redundancy numbers sum to it.
+    stats = result.statistics
+    assert stats.redundancy == 2 * 40 - 6 and stats.sigma0 == result.sigma0
+    tests = stats.tests["rpc_image_points"]
+    assert tests.redundancy.sum() == pytest.approx(74, rel=1e-9)
+    assert np.all(np.isfinite(tests.w)) and np.all(tests.mdb > 0)
 
 
 def test_exact_exports_are_exact(rpc_data):
