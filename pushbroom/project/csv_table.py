@@ -6,9 +6,14 @@ whitespace, ids are strings.  :func:`read_csv` returns the columns as arrays of 
 with the 1-based physical line number of every data row, so that any later check (an unknown id,
 a duplicate, a negative sigma) can name the line and column at fault.
 
-Conversion is vectorised: a column is converted to floats with one numpy call, and only when
-that fails is the column searched for the first offending cell, to name it in the error.  A
-1,000,000-row file parses in a couple of seconds.
+Two paths, one result.  A plain file (ASCII without quotes or control characters, the files
+the project and its tools write) is split into columns by byte positions
+(:mod:`.csv_split`); any other file goes through the csv module line by line, which also names
+the line of a syntax error.  Numbers are read a whole column at a time: plain decimals by
+:func:`.decimal_text.parse_decimals` (correctly rounded, equal to ``float``), every other cell
+by the strict scalar checks (ASCII digits, no ``_``, finite), which are the only ones that can
+refuse a cell and so name the first offending cell of the column as before.  A 1,000,000-row
+file reads in about a second.
 """
 
 from __future__ import annotations
@@ -23,6 +28,9 @@ from pathlib import Path
 import numpy as np
 
 from frame.errors import ProjectFormatError
+
+from .csv_split import split_plain_csv
+from .decimal_text import char_codes, parse_decimals
 
 __all__ = ["CsvTable", "read_csv", "check_header"]
 
@@ -101,7 +109,15 @@ class CsvTable:
         values = np.full(len(texts), np.nan)
         if filled.size == 0:
             return values
-        cells = texts[filled]
+        cells = texts if filled.size == len(texts) else texts[filled]
+        parsed, regular = parse_decimals(cells)
+        values[filled] = parsed
+        if regular.all():
+            return values
+        # The cells that are not plain decimals go the strict scalar way: they are all the
+        # cells that can be refused, so the first refusal is that of the whole column.
+        irregular = ~regular
+        filled, cells = filled[irregular], cells[irregular]
         underscore = np.flatnonzero(np.char.find(cells, "_") >= 0)
         if underscore.size:
             row = filled[underscore[0]]
@@ -148,18 +164,21 @@ class CsvTable:
 
     def check_unique(self, *names: str, what: str) -> None:
         """Refuse a repeated value (or combination of values) of ``names``, naming both lines."""
-        codes = np.zeros(len(self), dtype=np.int64)
-        for name in names:
-            uniques, inverse = np.unique(self.columns[name], return_inverse=True)
-            codes = codes * len(uniques) + inverse.ravel()
-            codes = np.unique(codes, return_inverse=True)[1].ravel()
-        _, first_index, inverse = np.unique(codes, return_index=True, return_inverse=True)
-        first_of_row = first_index[inverse.ravel()]
-        repeated = np.flatnonzero(first_of_row != np.arange(len(self)))
-        if repeated.size == 0:
+        if len(self) < 2:
             return
-        row = int(repeated[0])
-        first = int(first_of_row[row])
+        keys = _row_keys([self.columns[name] for name in names])
+        order = np.lexsort(keys.T[::-1]) if keys.shape[1] > 1 else np.argsort(keys[:, 0], kind="stable")
+        ordered = keys[order]
+        # Rows of equal keys are consecutive in ``order``, each group in file order (stable sort).
+        repeat = np.flatnonzero((ordered[1:] == ordered[:-1]).all(axis=1)) + 1
+        if repeat.size == 0:
+            return
+        position = repeat[np.argmin(order[repeat])]  # the repetition that comes first in the file
+        row = int(order[position])
+        group_start = position
+        while group_start > 0 and (ordered[group_start - 1] == ordered[position]).all():
+            group_start -= 1
+        first = int(order[group_start])
         value = ", ".join(f"{n}={self.cell(n, row)!r}" for n in names)
         raise self.error(
             f"expected each {what} once, found {value} again (first on line "
@@ -167,6 +186,20 @@ class CsvTable:
             row,
             names[0] if len(names) == 1 else ",".join(names),
         )
+
+
+def _row_keys(columns: list) -> np.ndarray:
+    """One row of ``uint64`` words per table row that are equal exactly when the rows' texts in
+    ``columns`` (``str_`` arrays of equal length) are: the code points of every column at its
+    fixed width side by side (bytes when all are below 256), packed eight bytes to a word."""
+    codes = [char_codes(column) for column in columns]
+    narrow = all(c.size == 0 or int(c.max()) < 256 for c in codes)
+    parts = [c.astype(np.uint8) if narrow else c.view(np.uint8) for c in codes]
+    packed = np.concatenate(parts, axis=1) if len(parts) > 1 else parts[0]
+    padding = -packed.shape[1] % 8
+    if padding or packed.shape[1] == 0:
+        packed = np.concatenate([packed, np.zeros((len(packed), padding or 8), dtype=np.uint8)], axis=1)
+    return np.ascontiguousarray(packed).view(np.uint64)
 
 
 def read_csv(path, *, required, optional=()) -> CsvTable:
@@ -192,7 +225,14 @@ def read_csv(path, *, required, optional=()) -> CsvTable:
         name, a row with the wrong number of fields, a quoted field spanning lines.
     """
     path = Path(path)
-    numbers, lines, ascii_only = _content_lines(path)
+    data = _file_bytes(path)
+    plain = split_plain_csv(data)
+    if plain is not None:
+        header = tuple(plain.header)
+        check_header(path, int(plain.line_numbers[0]), header, tuple(required), tuple(optional))
+        return CsvTable(path, header, int(plain.line_numbers[0]), dict(zip(header, plain.columns)),
+                        plain.line_numbers[1:], ascii_only=True)
+    numbers, lines, ascii_only = _content_lines(path, data)
     if not lines:
         raise ProjectFormatError(
             f"expected a header line with the columns {','.join(required)}, found no content",
@@ -208,16 +248,19 @@ def read_csv(path, *, required, optional=()) -> CsvTable:
     return CsvTable(path, header, header_line, columns, numbers[1:], ascii_only)
 
 
-def _content_lines(path: Path):
-    """The non-blank, non-comment lines of ``path``, their 1-based line numbers, and whether the
-    file is all ASCII."""
+def _file_bytes(path: Path) -> bytes:
     try:
-        data = path.read_bytes()
+        return path.read_bytes()
     except FileNotFoundError:
         raise ProjectFormatError("expected this file in the project folder, found none",
                                  path=path) from None
     except IsADirectoryError:
         raise ProjectFormatError("expected a file, found a directory", path=path) from None
+
+
+def _content_lines(path: Path, data: bytes):
+    """The non-blank, non-comment lines of ``data`` (the bytes of ``path``), their 1-based line
+    numbers, and whether the file is all ASCII."""
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:

@@ -23,12 +23,12 @@ import numpy as np
 
 from ..geodesy.block_frame import coordinate_format, eo_to_user
 from ..linescan.calibration import LINE_PARAMETERS, file_units_factor
+from .csv_format import csv_text
 from .outputs import (
     EO_HEADER,
     block_report,
     blunders_text,
     camera_toml_table,
-    csv_text,
     excluded_points_text,
     frame_images_csv,
     ground_differences_text,
@@ -81,15 +81,15 @@ def linescan_report_dict(result) -> dict:
 def trajectory_csv(result) -> str:
     """Adjusted EO at the input sample times, in the user's CRS (map attitudes; see geodesy.md)."""
     block = result.bundle.block
-    columns = [[] for _ in range(14)]
+    parts = [[] for _ in range(14)]
     for traj in result.trajectories:
         n = len(traj["times"])
         position, opk_rad = eo_to_user(block, traj["position"], traj["opk_rad"])
-        values = [[traj["strip"]] * n, list(traj["times"]), *position.T.tolist(),
-                  *np.degrees(opk_rad).T.tolist(), *traj["sigma"][:, 0:3].T.tolist(),
-                  *np.degrees(traj["sigma"][:, 3:6]).T.tolist()]
-        for c, v in zip(columns, values):
-            c.extend(v)
+        values = [np.full(n, str(traj["strip"])), np.asarray(traj["times"], dtype=float), *position.T,
+                  *np.degrees(opk_rad).T, *traj["sigma"][:, 0:3].T, *np.degrees(traj["sigma"][:, 3:6]).T]
+        for part, v in zip(parts, values):
+            part.append(v)
+    columns = [np.concatenate(p) if p else np.zeros(0) for p in parts]
     xy = coordinate_format(block)
     formats = ["s", "%.6f", xy, xy, "%.4f"] + ["%.8f"] * 3 + ["%.4f"] * 3 + ["%.6f"] * 3
     return csv_text(["strip", "time"] + EO_HEADER, columns, formats)
@@ -101,14 +101,14 @@ def residuals_csv(result) -> str:
     if result.frame_residuals_px is not None:
         v.append(np.where(groups[1].active[:, None], result.frame_residuals_px, np.nan))
     v = np.vstack(v)
-    cols = [sum((list(g.labels["point"]) for g in groups), []), sum((list(g.labels["image"]) for g in groups), []),
-            v[:, 0].tolist(), v[:, 1].tolist()]
+    cols = [np.concatenate([np.asarray(g.labels["point"], dtype=str) for g in groups]),
+            np.concatenate([np.asarray(g.labels["image"], dtype=str) for g in groups]), v[:, 0], v[:, 1]]
     header, formats = ["point", "image", "v_col", "v_row"], ["s", "s", "%.4f", "%.4f"]
     if result.snooping and result.w is not None:
         w = image_point_w(result)
         extra = len(v) - len(w)
-        cols += [np.concatenate([np.where(result.observation_active, w, np.nan), np.full(extra, np.nan)]).tolist(),
-                 np.concatenate([result.redundancy_numbers.mean(axis=1), np.full(extra, np.nan)]).tolist()]
+        cols += [np.concatenate([np.where(result.observation_active, w, np.nan), np.full(extra, np.nan)]),
+                 np.concatenate([result.redundancy_numbers.mean(axis=1), np.full(extra, np.nan)])]
         header += ["w", "redundancy"]
         formats += ["%.3f", "%.4f"]
     return csv_text(header, with_satellite_rows(result, header, cols), formats)

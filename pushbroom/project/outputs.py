@@ -17,11 +17,12 @@ import numpy as np
 from frame.bundle import BundleResult
 
 from ..geodesy.block_frame import coordinate_format, eo_to_user, points_to_user
+from .csv_format import csv_text
 from .satellite_outputs import satellite_counts, satellite_files, satellite_report, satellite_text, with_satellite_rows
 from .toml_file import toml_text
 
 __all__ = ["report_dict", "result_files", "block_report", "json_number", "difference_table_json", "self_calibration_json",
-           "csv_text", "EO_HEADER", "frame_images_csv", "points_csv", "image_point_w", "camera_toml_table",
+           "EO_HEADER", "frame_images_csv", "points_csv", "image_point_w", "camera_toml_table",
            "toml_number"]
 
 #: The EO columns of images.csv and trajectory.csv (after ``image,camera`` or ``strip,time``).
@@ -113,8 +114,9 @@ def excluded_points_text(result) -> str:
 
 def adjusted_point_rows(result) -> np.ndarray:
     """Indices of the points with adjusted coordinates (those data snooping dropped are left out)."""
-    dropped = {d["point"] for d in getattr(result, "dropped_points", [])}
-    return np.array([i for i, p in enumerate(result.bundle.point_ids) if str(p) not in dropped], dtype=np.int64)
+    dropped = [d["point"] for d in getattr(result, "dropped_points", [])]
+    point_ids = np.asarray(result.bundle.point_ids, dtype=str)
+    return np.flatnonzero(~np.isin(point_ids, np.asarray(dropped, dtype=str))).astype(np.int64)
 
 
 def self_calibration_json(result) -> list:
@@ -159,20 +161,6 @@ def _pixel(result):
     return np.array([c.pixel_size_mm for c in result.bundle.cameras])[group.indices[1]]
 
 
-def csv_text(header, columns, formats) -> str:
-    """A result CSV: the ``header`` line, then one row per element of the ``columns`` (lists of
-    equal length).  ``formats``: ``"s"`` for text, else a %-format; a value that is not a finite
-    number is an empty cell."""
-    buffer = io.StringIO()
-    buffer.write(",".join(header) + "\n")
-    n = len(columns[0]) if columns else 0
-    cells = [[(fmt % v) if not (isinstance(v, float) and not np.isfinite(v)) else "" for v in col]
-             if fmt != "s" else [str(v) for v in col] for col, fmt in zip(columns, formats)]
-    for i in range(n):
-        buffer.write(",".join(c[i] for c in cells) + "\n")
-    return buffer.getvalue()
-
-
 def frame_images_csv(frame_block, result) -> str:
     """``images.csv``: the adjusted EO of the frame images of ``frame_block`` (None: none, header
     only) with posterior sigmas, in the user's CRS, angles and their sigmas in degrees."""
@@ -181,9 +169,8 @@ def frame_images_csv(frame_block, result) -> str:
     deg = np.degrees
     position, opk_rad = eo_to_user(frame_block, result.eo_position, result.eo_opk_rad)
     cols = [
-        list(frame_block.images.ids), list(frame_block.images.camera_ids),
-        *position.T.tolist(), *deg(opk_rad).T.tolist(),
-        *result.eo_sigma[:, 0:3].T.tolist(), *deg(result.eo_sigma[:, 3:6]).T.tolist(),
+        np.asarray(frame_block.images.ids, dtype=str), np.asarray(frame_block.images.camera_ids, dtype=str),
+        *position.T, *deg(opk_rad).T, *result.eo_sigma[:, 0:3].T, *deg(result.eo_sigma[:, 3:6]).T,
     ]
     xy = coordinate_format(frame_block)
     formats = ["s", "s", xy, xy, "%.4f"] + ["%.8f"] * 3 + ["%.4f"] * 3 + ["%.6f"] * 3
@@ -196,7 +183,8 @@ def points_csv(result) -> str:
     b = result.bundle
     rows = adjusted_point_rows(result)
     xyz = points_to_user(b.block, result.points_xyz[rows])
-    cols = [list(b.point_ids[rows]), *xyz.T.tolist(), *result.points_sigma[rows].T.tolist(), list(b.point_role[rows])]
+    cols = [np.asarray(b.point_ids, dtype=str)[rows], *xyz.T, *result.points_sigma[rows].T,
+            np.asarray(b.point_role, dtype=str)[rows]]
     xy = coordinate_format(b.block)
     return csv_text(["point", "x", "y", "z", "sigma_x", "sigma_y", "sigma_z", "role"], cols,
                     ["s", xy, xy] + ["%.4f"] * 4 + ["s"])
@@ -220,21 +208,21 @@ def residuals_csv(result: BundleResult) -> str:
     if result.robust_weights is not None:
         header.append("weight")
         formats.append("%.4f")
-    cols = [[] for _ in header]
+    cols = [np.zeros(0) for _ in header]
     if "image_points" in names:
         group = result.bundle.problem.group("image_points")
         v = np.where(result.observation_active[:, None], result.residuals_px, np.nan)
-        cols = [list(group.labels["point"]), list(group.labels["image"]), v[:, 0].tolist(), v[:, 1].tolist()]
+        cols = [np.asarray(group.labels["point"], dtype=str), np.asarray(group.labels["image"], dtype=str),
+                v[:, 0], v[:, 1]]
         if snooping:
             if result.w is not None and result.redundancy_numbers is not None:
                 # One w and one redundancy per image point: its larger |w| component, its mean redundancy.
                 w = image_point_w(result)
-                cols += [np.where(result.observation_active, w, np.nan).tolist(),
-                         result.redundancy_numbers.mean(axis=1).tolist()]
+                cols += [np.where(result.observation_active, w, np.nan), result.redundancy_numbers.mean(axis=1)]
             else:
-                cols += [[np.nan] * len(v), [np.nan] * len(v)]
+                cols += [np.full(len(v), np.nan), np.full(len(v), np.nan)]
         if result.robust_weights is not None:
-            cols.append(result.robust_weights.tolist())
+            cols.append(np.asarray(result.robust_weights, dtype=float))
     return csv_text(header, with_satellite_rows(result, header, cols), formats)
 
 

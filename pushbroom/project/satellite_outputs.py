@@ -114,13 +114,13 @@ def satellite_residual_columns(result, with_snooping: bool):
     if part is None:
         return None
     v = np.where(part.active[:, None], part.residuals_px, np.nan)
-    columns = [list(part.point_ids), list(part.image_ids), v[:, 0].tolist(), v[:, 1].tolist()]
+    columns = [np.asarray(part.point_ids, dtype=str), np.asarray(part.image_ids, dtype=str), v[:, 0], v[:, 1]]
     if with_snooping:
         if part.w is not None:
             w = part.w[np.arange(len(part.w)), np.nanargmax(np.abs(np.nan_to_num(part.w, nan=0.0)), axis=1)]
-            columns += [np.where(part.active, w, np.nan).tolist(), np.nanmean(part.redundancy_numbers, axis=1).tolist()]
+            columns += [np.where(part.active, w, np.nan), np.nanmean(part.redundancy_numbers, axis=1)]
         else:
-            columns += [[np.nan] * len(v), [np.nan] * len(v)]
+            columns += [np.full(len(v), np.nan), np.full(len(v), np.nan)]
     return columns
 
 
@@ -133,5 +133,5 @@ def with_satellite_rows(result, header: list, columns: list) -> list:
     if extra is None:
         return columns
     n = len(extra[0])
-    extra = extra + [[np.nan] * n] * (len(header) - len(extra))
-    return [list(c) + list(e) for c, e in zip(columns, extra)]
+    extra = extra + [np.full(n, np.nan)] * (len(header) - len(extra))
+    return [np.concatenate([c, e]) if len(c) and len(e) else (c if len(c) else e) for c, e in zip(columns, extra)]
