@@ -23,8 +23,27 @@ finite differences over the known sparsity, the standard scipy route for bundle 
 the same objective, evaluated by an independent numpy implementation of the collinearity
 equations and the priors; the run checks that both reach the same final cost.
 
-Results go to ``benchmarks/results/frame_block.json``.  Targets: the large block in
-under 60 s and under 4 GB peak; at least 20x faster than the scipy route on the small one.
+End to end (``--end-to-end``, default ``large,huge``): ``pushbroom adjust FOLDER --quiet``, the
+command line itself, in a fresh process, with seconds per stage and the peak memory:
+
+- ``huge``: 5,000 images (50 strips x 100), about 520,000 points and 2,600,000 image observations.
+
+The stages are timed by wrapping the functions the command calls, in that process only: ``read``
+(``read_project``), ``build`` (``build_bundle``: the problem and the approximate points), ``solve``
+(``solve_components``: Levenberg-Marquardt, data snooping when asked), ``covariances``
+(``cofactors``: the cofactor blocks of the sparse factor, when the block gets them),
+``statistics`` (the rest of the adjustment: sigmas, redundancy numbers, residuals, tables),
+``format`` (``result_files``: every output as text) and ``write`` (``write_files_atomically``).
+A stage whose function the adjustment does not call is reported as null.  Each stage also gets
+its process CPU time (``stages_cpu_s``: all threads; on a shared machine the less noisy figure
+of a single-threaded stage).  The row also counts
+the empty cells of the sigma columns of ``points.csv`` and ``images.csv``: every sigma is filled
+only when the block gets its posterior covariances.
+
+Results go to ``benchmarks/results/frame_block.json`` (the rows measured replace their earlier
+values; the others are kept).  Targets: the large block in under 60 s and under 4 GB peak; at
+least 20x faster than the scipy route on the small one; end to end, the 2,000-image block in
+under 15 s and 3 GB, the 5,000-image block in under 60 s and 8 GB, every sigma filled.
 """
 
 from __future__ import annotations
@@ -48,7 +67,21 @@ ROOT = HERE.parent
 BLOCKS = {
     "small": dict(strips=10, images_per_strip=20, points_per_image=320, control_points=12, check_points=30),
     "large": dict(strips=40, images_per_strip=50, points_per_image=500, side_overlap=0.5, control_points=40, check_points=100),
+    "huge": dict(strips=50, images_per_strip=100, points_per_image=500, side_overlap=0.5, control_points=60,
+                 check_points=200),
 }
+
+#: The stages of ``pushbroom adjust`` and the function that does each: (stage, module, name).
+#: ``statistics`` is the adjustment's time outside build, solve and covariances.
+END_TO_END_STAGES = (
+    ("read", "pushbroom.project", "read_project"),
+    ("build", "pushbroom.block_adjustment", "build_bundle"),
+    ("solve", "frame.bundle", "solve_components"),
+    ("covariances", "frame.bundle", "cofactors"),
+    ("adjust", "pushbroom.block_adjustment", "adjust_project_block"),
+    ("format", "pushbroom.project.outputs", "result_files"),
+    ("write", "pushbroom.project", "write_files_atomically"),
+)
 
 
 def _peak_rss_mb() -> float:
@@ -175,7 +208,77 @@ def step_scipy(folder: str) -> dict:
     }
 
 
-STEPS = {"simulate": step_simulate, "adjust": step_adjust, "scipy": step_scipy}
+def _timed(seconds: dict, cpu: dict, stage: str, function):
+    """``function`` adding its wall and process CPU time to ``seconds[stage]`` and ``cpu[stage]``
+    (calls nested in it included)."""
+    def wrapper(*args, **kwargs):
+        start, start_cpu = time.perf_counter(), time.process_time()
+        try:
+            return function(*args, **kwargs)
+        finally:
+            seconds[stage] = seconds.get(stage, 0.0) + time.perf_counter() - start
+            cpu[stage] = cpu.get(stage, 0.0) + time.process_time() - start_cpu
+    return wrapper
+
+
+def _empty_sigma_cells(path: Path) -> tuple:
+    """(empty, total) cells of the sigma_* columns of a result CSV."""
+    lines = path.read_text().splitlines()
+    header = lines[0].split(",")
+    columns = [k for k, name in enumerate(header) if name.startswith("sigma_")]
+    cells = [line.split(",") for line in lines[1:]]
+    empty = sum(1 for row in cells for k in columns if row[k] == "")
+    return empty, len(cells) * len(columns)
+
+
+def step_end_to_end(folder: str) -> dict:
+    """``pushbroom adjust FOLDER --quiet`` in this process, each stage timed (END_TO_END_STAGES)."""
+    import importlib
+    import io
+    from contextlib import redirect_stderr
+
+    from pushbroom.cli import main as pushbroom_main
+
+    seconds, cpu, missing = {}, {}, []
+    for stage, module_name, name in END_TO_END_STAGES:
+        module = importlib.import_module(module_name)
+        if not hasattr(module, name):
+            missing.append(f"{module_name}.{name}")
+            continue
+        setattr(module, name, _timed(seconds, cpu, stage, getattr(module, name)))
+    out = Path(folder) / "out"
+    log = io.StringIO()
+    start = time.perf_counter()
+    with redirect_stderr(log):
+        code = pushbroom_main(["adjust", folder, "--quiet"])
+    total = time.perf_counter() - start
+    def split(times):
+        stages = {stage: times.get(stage) for stage, _, _ in END_TO_END_STAGES if stage != "adjust"}
+        if "adjust" in times:
+            stages["statistics"] = times["adjust"] - sum(times.get(s, 0.0) for s in ("build", "solve", "covariances"))
+        return stages
+
+    stages = split(seconds)
+    empty, cells = zip(*(_empty_sigma_cells(out / name) for name in ("points.csv", "images.csv")))
+    report = json.loads((out / "report.json").read_text())
+    return {
+        "exit_code": code,
+        "images": report["counts"]["images"],
+        "points": report["counts"]["points"],
+        "image_observations": report["counts"]["image_observations"],
+        "iterations": report["iterations"],
+        "wall_s": total,
+        "stages_s": stages,
+        "stages_cpu_s": split(cpu),
+        "not_called": [stage for stage, value in stages.items() if value is None],
+        "functions_missing": missing,
+        "sigma_cells_empty": {"points.csv": empty[0], "images.csv": empty[1]},
+        "sigma_cells": {"points.csv": cells[0], "images.csv": cells[1]},
+        "peak_rss_mb": _peak_rss_mb(),
+    }
+
+
+STEPS = {"simulate": step_simulate, "adjust": step_adjust, "scipy": step_scipy, "end_to_end": step_end_to_end}
 
 
 def _in_subprocess(step: str, *args) -> dict:
@@ -190,7 +293,8 @@ def _in_subprocess(step: str, *args) -> dict:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--sizes", default="small,large")
+    parser.add_argument("--sizes", default="small,large", help="blocks of the core rows ('' for none)")
+    parser.add_argument("--end-to-end", default="large,huge", help="blocks of the end-to-end rows ('' for none)")
     parser.add_argument("--no-scipy", action="store_true")
     parser.add_argument("--repeat", type=int, default=1, help="adjustments per block (the median is reported)")
     parser.add_argument("--out", default=str(HERE / "results" / "frame_block.json"))
@@ -200,9 +304,28 @@ def main(argv=None) -> int:
         print(json.dumps(STEPS[args.step](*rest)))
         return 0
 
-    results = {"machine": {"cpus": os.cpu_count(), "python": platform.python_version()}, "blocks": {}}
+    out_path = Path(args.out)
+    results = json.loads(out_path.read_text()) if out_path.exists() else {}
+    results["machine"] = {"cpus": os.cpu_count(), "python": platform.python_version()}
+    results.setdefault("blocks", {})
+    results.setdefault("end_to_end", {})
     with tempfile.TemporaryDirectory(prefix="frame-bench-") as scratch:
-        for size in args.sizes.split(","):
+        for size in filter(None, args.end_to_end.split(",")):
+            folder = str(Path(scratch) / f"e2e-{size}")
+            _in_subprocess("simulate", size, folder)
+            runs = sorted((_in_subprocess("end_to_end", folder) for _ in range(args.repeat)), key=lambda r: r["wall_s"])
+            entry = runs[len(runs) // 2]
+            results["end_to_end"][size] = entry
+            shown = ", ".join(f"{k} {'-' if v is None else f'{v:.2f}'}" for k, v in entry["stages_s"].items())
+            empty = sum(entry["sigma_cells_empty"].values())
+            print(
+                f"end to end {size}: {entry['images']} images, {entry['image_observations']} image observations: "
+                f"pushbroom adjust {entry['wall_s']:.1f} s ({shown} s), peak {entry['peak_rss_mb']:.0f} MB, "
+                f"exit code {entry['exit_code']}; empty sigma cells {empty} of {sum(entry['sigma_cells'].values())}"
+                + (f"; stages not called: {', '.join(entry['not_called'])}" if entry["not_called"] else ""),
+                flush=True,
+            )
+        for size in filter(None, args.sizes.split(",")):
             folder = str(Path(scratch) / size)
             sim = _in_subprocess("simulate", size, folder)
             runs = [_in_subprocess("adjust", folder) for _ in range(args.repeat)]
@@ -232,8 +355,8 @@ def main(argv=None) -> int:
                     flush=True,
                 )
             results["blocks"][size] = entry
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(results, indent=2) + "\n")
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    out_path.write_text(json.dumps(results, indent=2) + "\n")
     print(f"written {args.out}")
     return 0
 

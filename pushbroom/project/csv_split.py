@@ -81,23 +81,41 @@ def split_plain_csv(data: bytes) -> PlainCsv | None:
     if kept.size == 0:
         return None
     starts, ends = starts[kept], ends[kept]
-    commas = np.flatnonzero(buffer == _COMMA)
-    first_comma = np.searchsorted(commas, starts)
-    counts = np.searchsorted(commas, ends) - first_comma
-    if (counts != counts[0]).any():
+    separators = _separators(buffer, starts, ends)
+    if separators is None:
         return None
-    width = int(counts[0]) + 1
-    separators = commas[first_comma[:, None] + np.arange(width - 1)]
-    field_starts = np.concatenate([starts[:, None], separators + 1], axis=1)
-    field_ends = np.concatenate([separators, ends[:, None]], axis=1)
-    if (field_ends - field_starts).max() > csv.field_size_limit():
-        return None  # the csv module refuses such a field: the general path says so
-    if b" " in data or b"\t" in data:
-        field_starts, field_ends = _strip(data, buffer, field_starts.ravel(), field_ends.ravel())
-        field_starts, field_ends = field_starts.reshape(-1, width), field_ends.reshape(-1, width)
-    header = [data[s:e].decode("ascii") for s, e in zip(field_starts[0], field_ends[0])]
-    columns = [_cells(buffer, field_starts[1:, j], field_ends[1:, j]) for j in range(width)]
-    return PlainCsv(kept.astype(np.int64) + 1, header, columns)
+    width = separators.shape[1] + 1
+    blanks = b" " in data or b"\t" in data
+    columns = []
+    for j in range(width):
+        field_starts = starts if j == 0 else separators[:, j - 1] + 1
+        field_ends = ends if j == width - 1 else separators[:, j]
+        if int((field_ends - field_starts).max()) > csv.field_size_limit():
+            return None  # the csv module refuses such a field: the general path says so
+        if blanks:
+            field_starts, field_ends = _strip(data, buffer, field_starts, field_ends)
+        columns.append((field_starts, field_ends))
+    header = [data[s[0]:e[0]].decode("ascii") for s, e in columns]
+    cells = [_cells(buffer, s[1:], e[1:]) for s, e in columns]
+    return PlainCsv(kept.astype(np.int64) + 1, header, cells)
+
+
+def _separators(buffer: np.ndarray, starts: np.ndarray, ends: np.ndarray):
+    """(lines, fields - 1) positions of the commas of each line, None when the lines do not all
+    have as many fields as the first."""
+    commas = np.flatnonzero(buffer == _COMMA)
+    per_line = int(np.searchsorted(commas, ends[0]) - np.searchsorted(commas, starts[0]))
+    if per_line == 0:
+        return np.zeros((len(starts), 0), dtype=np.int64) if commas.size == 0 else None
+    if commas.size == len(starts) * per_line:
+        # No commas outside the kept lines (the usual case): each line's are consecutive, if each has its share.
+        separators = commas.reshape(len(starts), per_line)
+        if (separators[:, 0] >= starts).all() and (separators[:, -1] < ends).all():
+            return separators
+    first = np.searchsorted(commas, starts)
+    if (np.searchsorted(commas, ends) - first != per_line).any():
+        return None
+    return commas[first[:, None] + np.arange(per_line)]
 
 
 def _content_lines(data: bytes, buffer: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
@@ -139,15 +157,15 @@ def _cells(buffer: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> np.ndarr
     """The bytes ``buffer[starts[i]:ends[i]]`` of every field as one ``str_`` array."""
     lengths = ends - starts
     width = max(int(lengths.max(initial=0)), 1)
-    codes = np.zeros((len(starts), width), dtype=np.uint32)
     short = min(width, _VECTOR_CELL_WIDTH)
+    chars = np.zeros((len(starts), width), dtype=np.uint8)
     offsets = np.arange(short)
     last = len(buffer) - 1
     for first in range(0, len(starts), _ROWS_PER_CHUNK):
         rows = slice(first, first + _ROWS_PER_CHUNK)
-        inside = offsets < lengths[rows, None]
         gathered = buffer[np.minimum(starts[rows, None] + offsets, last)]
-        codes[rows, :short] = np.where(inside, gathered, 0)
+        gathered[offsets >= lengths[rows, None]] = 0
+        chars[rows, :short] = gathered
     for i in np.flatnonzero(lengths > _VECTOR_CELL_WIDTH).tolist():
-        codes[i, _VECTOR_CELL_WIDTH:lengths[i]] = buffer[starts[i] + _VECTOR_CELL_WIDTH:ends[i]]
-    return codes.view(np.dtype(f"U{width}")).reshape(len(starts))
+        chars[i, _VECTOR_CELL_WIDTH:lengths[i]] = buffer[starts[i] + _VECTOR_CELL_WIDTH:ends[i]]
+    return chars.astype(np.uint32).view(np.dtype(f"U{width}")).reshape(len(starts))

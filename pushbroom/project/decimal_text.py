@@ -7,11 +7,12 @@ removed) and ``e`` = exponent - (digits after the point).  When ``M < 2^53`` and
 ``|e| <= 22``, both ``M`` and ``10^|e|`` are exact doubles, so the one IEEE operation
 ``M * 10^e`` (or ``M / 10^-e``) is the correctly rounded value of the decimal: the value
 ``float()`` and numpy's own conversion return (Clinger's fast path, W. D. Clinger, "How to read
-floating point numbers accurately", PLDI 1990).  The grammar is run as a small finite automaton
-over the character columns of the whole array, one numpy step per character position.  Every
-other cell (more than 15-16 significant digits, a large exponent, ``nan``, ``inf``, ``1_0``,
-non-ASCII digits, text) is *irregular*: it is left to the caller's strict scalar path, which
-either converts it or names it in an error.
+floating point numbers accurately", PLDI 1990); up to 15 digits ``M < 10^15 < 2^53`` always.
+The grammar is run as a small finite automaton over the character columns of the whole array,
+one numpy step per character position, its tables indexed by state and character.  Every other
+cell (more than 15 significant digits, a large exponent, ``nan``, ``inf``, ``1_0``, non-ASCII
+digits, text) is *irregular*: it is left to the caller's strict scalar path, which either
+converts it or names it in an error.
 
 Writing (:func:`format_fixed`).  ``"%.Nf" % v`` rounds the exact binary value ``v * 10^N`` to
 the nearest integer, ties to even, and prints it with a point before its last ``N`` digits
@@ -38,12 +39,13 @@ __all__ = ["char_codes", "parse_decimals", "format_fixed", "FIXED_FORMAT"]
 FIXED_FORMAT = re.compile(r"%\.(\d{1,2})f")
 
 _POW10 = np.array([float(10 ** k) for k in range(23)])  # exact doubles
-_SIGNIFICAND_LIMIT = 2 ** 53
+_MAX_SIGNIFICAND_DIGITS = 15  # 10^15 < 2^53: any 15 digits are an exact double
 _EXPONENT_CLAMP = 10 ** 6  # an exponent beyond any double: the cell is irregular anyway
 
-# Character classes of the automaton.
+# Character classes of the automaton (code points >= 128 are clipped to 128: other).
 _END, _DIGIT, _POINT, _E, _PLUS, _MINUS, _OTHER = range(7)
-_CLASS = np.full(129, _OTHER, dtype=np.uint8)  # code points >= 128 are clipped to 128: other
+_CHARACTERS = 129
+_CLASS = np.full(_CHARACTERS, _OTHER, dtype=np.uint8)
 _CLASS[0] = _END
 _CLASS[ord("0"):ord("9") + 1] = _DIGIT
 _CLASS[ord(".")] = _POINT
@@ -51,20 +53,25 @@ _CLASS[[ord("e"), ord("E")]] = _E
 _CLASS[ord("+")] = _PLUS
 _CLASS[ord("-")] = _MINUS
 
-# States, and the action a transition takes on the accumulated numbers.
+# States, and what a transition does with the character it reads.
 _START, _SIGN, _INT, _POINT_ONLY, _FRAC, _EXP_MARK, _EXP_SIGN, _EXP_DIGITS, _DONE, _FAIL = range(10)
-_NONE, _INT_DIGIT, _FRAC_DIGIT, _EXP_DIGIT, _NEGATIVE, _EXP_NEGATIVE = range(6)
+_STATES = 10
+_NONE, _INT_DIGIT, _FRAC_DIGIT, _EXP_DIGIT, _EXP_NEGATIVE = range(5)
 
 
-def _automaton() -> np.ndarray:
-    """Transition table: entry [state * 8 + class] = next state | action << 4."""
-    table = np.full((10, 8), _FAIL, dtype=np.uint8)
+def _automaton():
+    """The automaton as tables indexed by ``state * 129 + character``: the next index base
+    (next state * 129), the significand's multiplier and addend (10 and the digit for a digit of
+    the significand, else 1 and 0), the count of significand and fraction digits, and the
+    exponent's multiplier, addend and sign."""
+    transitions = np.full((_STATES, 7), _FAIL, dtype=np.int64)
+    actions = np.zeros((_STATES, 7), dtype=np.int64)
 
     def go(state, cls, new, action=_NONE):
-        table[state, cls] = new | (action << 4)
+        transitions[state, cls], actions[state, cls] = new, action
 
-    go(_START, _PLUS, _SIGN)
-    go(_START, _MINUS, _SIGN, _NEGATIVE)
+    for sign in (_PLUS, _MINUS):
+        go(_START, sign, _SIGN)
     for state in (_START, _SIGN):
         go(state, _DIGIT, _INT, _INT_DIGIT)
         go(state, _POINT, _POINT_ONLY)
@@ -81,10 +88,23 @@ def _automaton() -> np.ndarray:
         go(state, _DIGIT, _EXP_DIGITS, _EXP_DIGIT)
     go(_EXP_DIGITS, _END, _DONE)
     go(_DONE, _END, _DONE)
-    return table.ravel()
+    action = actions[:, _CLASS]  # (states, characters)
+    digit = np.clip(np.arange(_CHARACTERS) - ord("0"), 0, 9)
+    significant = (action == _INT_DIGIT) | (action == _FRAC_DIGIT)
+    exponent = action == _EXP_DIGIT
+    return {
+        "next": (transitions[:, _CLASS] * _CHARACTERS).astype(np.int16).ravel(),
+        "multiplier": np.where(significant, 10, 1).astype(np.int64).ravel(),
+        "addend": np.where(significant, digit, 0).astype(np.int64).ravel(),
+        "significant": significant.astype(np.int32).ravel(),
+        "fraction": (action == _FRAC_DIGIT).astype(np.int32).ravel(),
+        "exponent_multiplier": np.where(exponent, 10, 1).astype(np.int64).ravel(),
+        "exponent_addend": np.where(exponent, digit, 0).astype(np.int64).ravel(),
+        "exponent_negative": (action == _EXP_NEGATIVE).ravel(),
+    }
 
 
-_TABLE = _automaton()
+_AUTOMATON = _automaton()
 
 
 def char_codes(texts: np.ndarray) -> np.ndarray:
@@ -105,45 +125,41 @@ def parse_decimals(texts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     values : ndarray of float64, shape (n,)
         The value of every regular cell (see the module docstring); 0 elsewhere.
     regular : ndarray of bool, shape (n,)
-        True where the cell is a plain decimal with a significand below 2^53 and a decimal
+        True where the cell is a plain decimal with at most 15 significand digits and a decimal
         exponent within +-22, i.e. where ``values`` equals ``float(cell)`` exactly; every other
         cell (empty ones included) is for the caller's scalar path.
     """
     n = len(texts)
     codes = char_codes(texts)
     # One row per character position, so that each step of the automaton reads contiguous memory.
-    characters = np.ascontiguousarray(np.minimum(codes, 128).astype(np.uint8).T)
-    state = np.full(n, _START, dtype=np.uint8)
+    characters = np.ascontiguousarray(np.minimum(codes, _CHARACTERS - 1).astype(np.int16).T)
+    table = _AUTOMATON
+    with_exponent = bool(np.isin(characters, (ord("e"), ord("E"))).any())
+    base = np.full(n, _START * _CHARACTERS, dtype=np.int16)
     significand = np.zeros(n, dtype=np.int64)
+    significant_digits = np.zeros(n, dtype=np.int32)  # wide enough for any field the csv module allows
+    fraction_digits = np.zeros(n, dtype=np.int32)
     exponent = np.zeros(n, dtype=np.int64)
-    fraction_digits = np.zeros(n, dtype=np.int64)
-    negative = np.zeros(n, dtype=bool)
     exponent_negative = np.zeros(n, dtype=bool)
-    big = np.zeros(n, dtype=bool)
     for k in range(characters.shape[0]):
-        step = _TABLE[state.astype(np.intp) * 8 + _CLASS[characters[k]]]
-        state = step & 15
-        action = step >> 4
-        if not action.any():
-            continue
-        digit = characters[k].astype(np.int64) - ord("0")
-        in_significand = (action == _INT_DIGIT) | (action == _FRAC_DIGIT)
-        # Once past 2^53 the cell is irregular: stop accumulating (no int64 overflow).
-        grow = in_significand & ~big
-        significand = np.where(grow, significand * 10 + digit, significand)
-        big |= significand >= _SIGNIFICAND_LIMIT
-        fraction_digits += action == _FRAC_DIGIT
-        in_exponent = action == _EXP_DIGIT
-        if in_exponent.any():
-            exponent = np.where(in_exponent, np.minimum(exponent * 10 + digit, _EXPONENT_CLAMP), exponent)
-        negative |= action == _NEGATIVE
-        exponent_negative |= action == _EXP_NEGATIVE
-    state = _TABLE[state.astype(np.intp) * 8 + _END] & 15  # the end of the widest cells
+        index = (base + characters[k]).astype(np.intp)
+        base = table["next"][index]
+        # Digits beyond 15 may overflow (int64 wraps): such a cell is irregular anyway.
+        significand *= table["multiplier"][index]
+        significand += table["addend"][index]
+        significant_digits += table["significant"][index]
+        fraction_digits += table["fraction"][index]
+        if with_exponent:
+            exponent = np.minimum(exponent * table["exponent_multiplier"][index] + table["exponent_addend"][index],
+                                  _EXPONENT_CLAMP)
+            exponent_negative |= table["exponent_negative"][index]
+    done = table["next"][base] == _DONE * _CHARACTERS  # the end of the widest cells
     decimal_exponent = np.where(exponent_negative, -exponent, exponent) - fraction_digits
-    regular = (state == _DONE) & ~big & (np.abs(decimal_exponent) <= 22)
+    regular = done & (significant_digits <= _MAX_SIGNIFICAND_DIGITS) & (np.abs(decimal_exponent) <= 22)
     power = _POW10[np.where(regular, np.abs(decimal_exponent), 0)]
-    mantissa = significand.astype(np.float64)
+    mantissa = np.where(regular, significand, 0).astype(np.float64)
     values = np.where(decimal_exponent >= 0, mantissa * power, mantissa / power)
+    negative = characters[0] == ord("-") if characters.shape[0] else np.zeros(n, dtype=bool)
     values = np.where(regular, np.where(negative, -values, values), 0.0)
     return values, regular
 

@@ -54,7 +54,8 @@ def test_numbers_as_written_by_the_project_are_all_on_the_fast_path(fmt, bound):
 @pytest.mark.parametrize("cell", ["", ".", "-", "+", "e5", "1e", "1e+", "1.2.3", "--1", "+-1", "1e5e", "1e5.0",
                                   ".e5", "nan", "NaN", "inf", "-Infinity", "1_000", "0x10", "1d5", "1 2",
                                   "\uff11\uff12", "\u0661\u0662", "1\u00a0", "1\x002",
-                                  "99999999999999999999", "1e400", "1e-400", "1e23", "12345678901234567"])
+                                  "99999999999999999999", "1e400", "1e-400", "1e23", "12345678901234567",
+                                  "9007199254740991", "0.000000000000000000001", "1" * 300, "0." + "1" * 200])
 def test_irregular_cells_are_left_to_the_scalar_path(cell):
     values, regular = parse_decimals(np.array([cell, "1.5"], dtype=str))
     assert not regular[0], cell
@@ -63,7 +64,8 @@ def test_irregular_cells_are_left_to_the_scalar_path(cell):
 
 @pytest.mark.parametrize("cell, value", [("5.", 5.0), (".5", 0.5), ("+.5", 0.5), ("-0", -0.0), ("007", 7.0),
                                          ("1e22", 1e22), ("1.5E-3", 0.0015), ("-4305.099", -4305.099),
-                                         ("0.000000000000000000001", 1e-21), ("9007199254740991", 2.0 ** 53 - 1)])
+                                         ("0.00000000000001", 1e-14), ("999999999999999", 999999999999999.0),
+                                         ("-1234567.89012345", -1234567.89012345)])
 def test_plain_cells(cell, value):
     values, regular = parse_decimals(np.array([cell], dtype=str))
     assert regular[0] and values[0] == value and np.signbit(values[0]) == np.signbit(value)
