@@ -26,7 +26,7 @@ equations and the priors; the run checks that both reach the same final cost.
 End to end (``--end-to-end``, default ``large,huge``): ``pushbroom adjust FOLDER --quiet``, the
 command line itself, in a fresh process, with seconds per stage and the peak memory:
 
-- ``huge``: 5,000 images (50 strips x 100), about 520,000 points and 2,600,000 image observations.
+- ``huge``: 5,000 images (50 strips x 100), about 517,000 points and 2,500,000 image observations.
 
 The stages are timed by wrapping the functions the command calls, in that process only: ``read``
 (``read_project``), ``build`` (``build_bundle``: the problem and the approximate points), ``solve``

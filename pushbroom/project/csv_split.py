@@ -17,6 +17,7 @@ names the line of any problem: :func:`split_plain_csv` returns None for it.
 from __future__ import annotations
 
 import csv
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -40,6 +41,7 @@ _ROWS_PER_CHUNK = 1 << 16
 _PLAIN_BYTES = bytes(b for b in range(256) if _PLAIN[b])
 
 
+@dataclass(frozen=True)
 class PlainCsv:
     """A plain CSV file split into its header and data columns.
 
@@ -53,10 +55,9 @@ class PlainCsv:
         The stripped cells of every column, in header order.
     """
 
-    def __init__(self, line_numbers, header, columns):
-        self.line_numbers = line_numbers
-        self.header = header
-        self.columns = columns
+    line_numbers: np.ndarray
+    header: list
+    columns: list
 
 
 def split_plain_csv(data: bytes) -> PlainCsv | None:

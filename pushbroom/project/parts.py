@@ -98,5 +98,8 @@ class ImagePoints:
                              f"{self.table.cell(name, rows[k])!r}", rows[k], name)
 
     def take(self, rows: np.ndarray) -> ImageObservationTable:
+        """The observations ``rows`` (increasing indices); all of them without a copy."""
+        if len(rows) == len(self.point_ids):  # increasing and unique: every row in file order
+            return ImageObservationTable(self.point_ids, self.image_ids, self.col_row.reshape(-1, 2), self.sigma_px)
         return ImageObservationTable(self.point_ids[rows], self.image_ids[rows], self.col_row[rows].reshape(-1, 2),
                                      self.sigma_px[rows])
