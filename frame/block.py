@@ -111,6 +111,15 @@ class ImageTable:
         Metres, sigma convention of the module.
     opk_sigma_rad : ndarray, shape (n, 3)
         Radians, sigma convention of the module.
+    position_covariance : ndarray, shape (n, 3, 3), or None
+        m^2: the full covariance of a GNSS position whose components are correlated (all nan
+        for an image without one).  Only the weighted coordinates (sigma > 0) take part: their
+        variances must be the squares of ``position_sigma``, and a coordinate that is free or
+        fixed must not be correlated with another (0 or nan off the diagonal).
+    strip_ids : ndarray of str, shape (n,), or None
+        The flight line of each image, for per-strip GNSS corrections (:mod:`frame.gnss_imu`).
+    time_s : ndarray, shape (n,), or None
+        The exposure time of each image (s), for the strips' GNSS drift.
     """
 
     ids: np.ndarray
@@ -119,6 +128,9 @@ class ImageTable:
     opk_rad: np.ndarray
     position_sigma: np.ndarray
     opk_sigma_rad: np.ndarray
+    position_covariance: np.ndarray | None = None
+    strip_ids: np.ndarray | None = None
+    time_s: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.ids)
@@ -130,15 +142,25 @@ class GroundPointTable:
 
     ``sigma`` (metres, shape (n, 3)) follows the sigma convention; for check points it is
     kept for the record but the coordinates are withheld from the adjustment.
+    ``covariance`` (m^2, shape (n, 3, 3), optional) is the full covariance of control
+    coordinates that are correlated (all nan for a point without one), under the rules of
+    ``ImageTable.position_covariance``.
     """
 
     ids: np.ndarray
     xyz: np.ndarray
     sigma: np.ndarray
     role: np.ndarray
+    covariance: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.ids)
+
+    def subset(self, rows) -> "GroundPointTable":
+        """The points ``rows`` (indices or a mask), every field with them."""
+        return GroundPointTable(ids=np.asarray(self.ids)[rows], xyz=np.asarray(self.xyz)[rows],
+                                sigma=np.asarray(self.sigma)[rows], role=np.asarray(self.role)[rows],
+                                covariance=None if self.covariance is None else np.asarray(self.covariance)[rows])
 
 
 @dataclass
@@ -205,6 +227,9 @@ class FrameBlock:
     object_space: str = "cartesian"
     # pushbroom.satellite.block.SatelliteImages (frame never imports pushbroom: a string annotation)
     satellite: SatelliteImages | None = None  # noqa: F821
+    #: How the GNSS/IMU observations of images.csv were recorded (:class:`frame.gnss_imu.FrameGnssImu`:
+    #: lever arm, strip shift and drift, boresight); None: of the perspective centre and the camera.
+    gnss_imu: object = None
 
     def __post_init__(self):
         if not self.cameras and self.satellite is None:

@@ -18,10 +18,14 @@ intrinsics (f in px, k1, k2) and the point (X, Y, Z); data: the measured (x, y) 
 
 from __future__ import annotations
 
+from ..adjustment.data_layout import DataLayout
 from ..adjustment.manifolds import Euclidean, PositionRotation, rotation_sx
 from ..adjustment.problem import ResidualKind, residual_kind
 
-__all__ = ["bal_projection_sx", "bal_projection_kind"]
+__all__ = ["bal_projection_sx", "bal_projection_kind", "BAL_OBSERVATION_DATA"]
+
+#: Data of one observation of :func:`bal_projection_kind`: the measured image point, px.
+BAL_OBSERVATION_DATA = DataLayout([("observed", 2)])
 
 
 def bal_projection_sx(pose, intrinsics, point):
@@ -36,12 +40,13 @@ def bal_projection_sx(pose, intrinsics, point):
 
 
 def bal_projection_kind() -> ResidualKind:
-    """Residual kind ``bal_projection``: inputs (pose, intrinsics, point), data (x_px, y_px)."""
+    """Residual kind ``bal_projection``: inputs (pose, intrinsics, point), data :data:`BAL_OBSERVATION_DATA`."""
 
     def residual(blocks, data):
-        return bal_projection_sx(blocks[0], blocks[1], blocks[2]) - data[0:2]
+        return bal_projection_sx(blocks[0], blocks[1], blocks[2]) - BAL_OBSERVATION_DATA.fields(data).observed
 
     return residual_kind(
         ("bal_projection",),
-        lambda: ResidualKind("bal_projection", [PositionRotation(), Euclidean(3), Euclidean(3)], 2, residual),
+        lambda: ResidualKind("bal_projection", [PositionRotation(), Euclidean(3), Euclidean(3)], BAL_OBSERVATION_DATA.size,
+                             residual),
     )

@@ -14,6 +14,7 @@ Interface of a model (see :mod:`.polynomial`, :mod:`.gnss_imu`, :mod:`.orientati
   samples, constraints);
 - ``image_inputs(strip_index, t)``: for image observations at times t of one strip, the
   parameter sets and block indices they read and the per-observation data of the pose;
+- ``pose_data``: the :class:`frame.adjustment.data_layout.DataLayout` of that data;
 - ``pose_sx(blocks, data)``: the symbolic pose (X_c, M) from those blocks and data: the one
   definition of the model's EO(t);
 - ``pose(strip_index, t, base=None)``: the numeric pose (positions (n, 3), rotations (n, 3, 3))
@@ -123,7 +124,7 @@ class TrajectoryModel:
     def _pose_function(self, manifolds):
         def build():
             blocks = [ca.SX.sym(f"block{i}", m.ambient_dim) for i, m in enumerate(manifolds)]
-            data = ca.SX.sym("data", max(self.n_pose_data, 1))
+            data = ca.SX.sym("data", max(self.pose_data.size, 1))
             position, rotation = self.pose_sx(blocks, data)
             name = "trajectory_pose_" + "_".join(str(k).replace("-", "m") for k in self.key)  # a C identifier
             return ca.Function(name, [*blocks, data], [position, rotation])
