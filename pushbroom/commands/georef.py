@@ -7,9 +7,12 @@
 MODEL is a WorldView ``.XML`` (IMD, EPH, ATT, GEO), a Pleiades/SPOT 6-7 ``DIM_*.XML`` or a CSM
 line-scan ISD (``.json``, any body).
 
-- ``--to-image``: CSV ``point,x,y,z`` of ground points in ``--crs`` -> ``point,col,row,status``.
-- ``--to-ground``: CSV ``point,col,row,h_ellipsoidal`` (pixel coordinates with (0, 0) the centre
+- ``--to-image``: CSV ``x,y,z`` of ground points in ``--crs`` -> ``point,col,row,status``.
+- ``--to-ground``: CSV ``col,row,h_ellipsoidal`` (pixel coordinates with (0, 0) the centre
   of the top-left pixel, heights above the body's ellipsoid in metres) -> ``point,x,y,z,status``.
+
+The point files are those of every point command (:mod:`.point_files`): an optional ``point``
+column, further columns kept after ``status``, numbers with the decimals of their quantity.
 
 ``--crs``: for the Earth any CRS pyproj accepts (default ``EPSG:4979``: lon, lat in degrees,
 ellipsoidal h; a compound CRS with a geoid gives orthometric heights); ``body-fixed`` for
@@ -22,10 +25,6 @@ physical corrections of Earth images off (to compare with products that ignore t
 """
 
 from __future__ import annotations
-
-import io
-import sys
-from pathlib import Path
 
 import numpy as np
 
@@ -41,9 +40,10 @@ def register(commands, simulate_kinds) -> None:
     p.add_argument("metadata", help="WorldView .XML, DIMAP DIM_*.XML or CSM ISD .json")
     group = p.add_mutually_exclusive_group()
     group.add_argument("--to-image", metavar="GROUND_CSV",
-                       help="CSV point,x,y,z in --crs -> point,col,row,status")
+                       help="CSV x,y,z in --crs (optional point, further columns kept) -> point,col,row,status")
     group.add_argument("--to-ground", metavar="PIXELS_CSV",
-                       help="CSV point,col,row,h_ellipsoidal -> point,x,y,z,status in --crs")
+                       help="CSV col,row,h_ellipsoidal (optional point, further columns kept) -> point,x,y,z,status "
+                            "in --crs")
     p.add_argument("--crs", default=None,
                    help="CRS of ground coordinates: for the Earth default EPSG:4979 (lon, lat, ellipsoidal h); "
                         "'body-fixed' for Cartesian X, Y, Z fixed to the body (the default for other bodies); or a "
@@ -89,60 +89,35 @@ def _sensor(args):
 
 def _georef(args) -> int:
     from pushbroom.geodesy.crs import BODY_FIXED, body_fixed_converter
-    from pushbroom.project.atomic import write_files_atomically
+    from pushbroom.linesensor import STATUS_NAMES
     from pushbroom.project.schema import GEOREF_PIXELS, georef_ground_points
+
+    from .point_files import DEGREE_FORMAT, METRE_FORMAT, PIXEL_FORMAT, point_file_text, read_point_file, write_output
 
     metadata, sensor = _sensor(args)
     body = sensor.body
     crs = args.crs if args.crs is not None else ("EPSG:4979" if body.is_earth else BODY_FIXED)
     to_body, from_body, geographic, label = body_fixed_converter(crs, body.ellipsoid, body.name, body.is_earth)
+    horizontal = DEGREE_FORMAT if geographic else METRE_FORMAT
     if args.to_image:
-        schema = georef_ground_points(geographic)
-        table = schema.read_file(args.to_image)
-        xyz = np.column_stack([schema.values(table, c) for c in "xyz"]).reshape(len(table), 3)
-        result = sensor.project(to_body(xyz) if len(table) else xyz)
-        text = _csv(["point", "col", "row", "status"],
-                    [schema.values(table, "point"), result.col, result.row, result.status],
-                    ["s", "%.6f", "%.6f", "status"])
+        points = read_point_file(args.to_image, georef_ground_points(geographic))
+        xyz = np.column_stack([points.values[c] for c in "xyz"]).reshape(len(points), 3)
+        result = sensor.project(to_body(xyz) if len(points) else xyz)
+        text = point_file_text(points, [("col", result.col, PIXEL_FORMAT), ("row", result.row, PIXEL_FORMAT)],
+                               [STATUS_NAMES[int(s)] for s in result.status])
     elif args.to_ground:
-        table = GEOREF_PIXELS.read_file(args.to_ground)
-        col, row, h = (GEOREF_PIXELS.values(table, c) for c in ("col", "row", "h_ellipsoidal"))
-        result = sensor.localize(col, row, h)
+        points = read_point_file(args.to_ground, GEOREF_PIXELS)
+        result = sensor.localize(points.values["col"], points.values["row"], points.values["h_ellipsoidal"])
         ok = result.status == 0
-        xyz = np.full((len(table), 3), np.nan)
+        xyz = np.full((len(points), 3), np.nan)
         if np.any(ok):
             xyz[ok] = from_body(result.xyz[ok])
-        fmt = "%.10f" if geographic else "%.4f"
-        text = _csv(["point", "x", "y", "z", "status"],
-                    [GEOREF_PIXELS.values(table, "point"), xyz[:, 0], xyz[:, 1], xyz[:, 2], result.status],
-                    ["s", fmt, fmt, "%.4f", "status"])
+        text = point_file_text(points, [("x", xyz[:, 0], horizontal), ("y", xyz[:, 1], horizontal),
+                                        ("z", xyz[:, 2], METRE_FORMAT)], [STATUS_NAMES[int(s)] for s in result.status])
     else:
         text = _summary(metadata, sensor, from_body, label, geographic)
-    if args.out:
-        out = Path(args.out)
-        write_files_atomically(out.parent if str(out.parent) else Path("."), {out.name: text})
-    else:
-        sys.stdout.write(text)
+    write_output(text, args.out)
     return 0
-
-
-def _csv(header, columns, formats) -> str:
-    from pushbroom.linesensor import STATUS_NAMES
-
-    buffer = io.StringIO()
-    buffer.write(",".join(header) + "\n")
-    for i in range(len(columns[0])):
-        cells = []
-        for column, fmt in zip(columns, formats):
-            value = column[i]
-            if fmt == "s":
-                cells.append(str(value))
-            elif fmt == "status":
-                cells.append(STATUS_NAMES[int(value)])
-            else:
-                cells.append("" if not np.isfinite(value) else fmt % value)
-        buffer.write(",".join(cells) + "\n")
-    return buffer.getvalue()
 
 
 def _summary(metadata, sensor, from_body, label, geographic) -> str:

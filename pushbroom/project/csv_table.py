@@ -169,7 +169,7 @@ class CsvTable:
         )
 
 
-def read_csv(path, *, required, optional=()) -> CsvTable:
+def read_csv(path, *, required, optional=(), extra=False) -> CsvTable:
     """Read a project CSV file and check its header.
 
     Parameters
@@ -179,7 +179,11 @@ def read_csv(path, *, required, optional=()) -> CsvTable:
     required : sequence of str
         Columns that must be present.
     optional : sequence of str
-        Further columns that may be present; any other column is refused.
+        Further columns that may be present; any other column is refused unless ``extra``.
+    extra : bool
+        Accept columns of other names too (the point files of the command line, whose further
+        columns are kept or ignored by the command); empty, repeated and missing names are
+        still refused.
 
     Returns
     -------
@@ -201,7 +205,7 @@ def read_csv(path, *, required, optional=()) -> CsvTable:
     rows = _parse_rows(path, numbers, lines)
     header = tuple(name.strip() for name in rows[0])
     header_line = int(numbers[0])
-    check_header(path, header_line, header, tuple(required), tuple(optional))
+    check_header(path, header_line, header, tuple(required), tuple(optional), extra=extra)
     body = rows[1:]
     _check_field_counts(path, numbers[1:], body, header)
     columns = _columns(header, body)
@@ -288,8 +292,8 @@ def _raise_multiline_record(path: Path, numbers: list, lines: list):
     )
 
 
-def check_header(path: Path, line: int, header: tuple, required: tuple, optional: tuple):
-    """Refuse empty, repeated, unknown and missing column names."""
+def check_header(path: Path, line: int, header: tuple, required: tuple, optional: tuple, extra: bool = False):
+    """Refuse empty, repeated, unknown (unless ``extra``) and missing column names."""
     found = ",".join(header)
     allowed = required + optional
     seen = set()
@@ -303,7 +307,7 @@ def check_header(path: Path, line: int, header: tuple, required: tuple, optional
             raise ProjectFormatError(f"expected each column once, found {name!r} twice",
                                      path=path, line=line, column=name)
         seen.add(name)
-        if name not in allowed:
+        if name not in allowed and not extra:
             hint = difflib.get_close_matches(name, allowed, n=1)
             raise ProjectFormatError(
                 f"unknown column {name!r}"

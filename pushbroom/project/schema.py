@@ -379,36 +379,46 @@ ADJUSTED_IMAGES = CsvSchema("out/images.csv", (
 ) + _ADJUSTED_EO)
 
 
+#: The ``point`` column of the point files of the command line: optional (without it the points are
+#: named by their row numbers from 0).
+_POINT_ID = Column("point", IdCells(), required=False)
+
+
 def georef_ground_points(geographic: bool) -> CsvSchema:
-    """``pushbroom georef --to-image GROUND.csv``: ``point,x,y,z`` in ``--crs``, longitude, latitude
-    (deg) and height (m) when ``geographic``, else metres (projected or body-fixed Cartesian)."""
+    """``pushbroom georef --to-image GROUND.csv``: ``x,y,z`` in ``--crs``, longitude, latitude
+    (deg) and height (m) when ``geographic``, else metres (projected or body-fixed Cartesian);
+    optional ``point``, further columns kept (docs/satellite.md)."""
     cells = ((NumberCells(LONGITUDE_DEG), NumberCells(LATITUDE_DEG), NumberCells(COORDINATE_M)) if geographic
              else (NumberCells(COORDINATE_M),) * 3)
-    return CsvSchema("GROUND.csv", (Column("point", IdCells()),) + tuple(Column(c, cell) for c, cell in zip("xyz", cells)))
+    return CsvSchema("GROUND.csv", (_POINT_ID,) + tuple(Column(c, cell) for c, cell in zip("xyz", cells)),
+                     extra_columns=True)
 
 
 #: ``pushbroom georef --to-ground PIXELS.csv``: pixels (0, 0 the centre of the top-left pixel) and
-#: heights above the body's ellipsoid (m).
+#: heights above the body's ellipsoid (m); optional ``point``, further columns kept.
 GEOREF_PIXELS = CsvSchema("PIXELS.csv", (
-    Column("point", IdCells()),
+    _POINT_ID,
     Column("col", NumberCells(PIXEL_PX)),
     Column("row", NumberCells(PIXEL_PX)),
     Column("h_ellipsoidal", NumberCells(COORDINATE_M)),
-))
+), extra_columns=True)
 
-_RPC_POINT = Column("point", IdCells(), required=False)
 _RPC_GROUND = (Column("lon", NumberCells(LONGITUDE_DEG)), Column("lat", NumberCells(LATITUDE_DEG)),
                Column("h", NumberCells(COORDINATE_M)))
 _RPC_PIXEL = (Column("col", NumberCells(PIXEL_PX)), Column("row", NumberCells(PIXEL_PX)))
-#: ``pushbroom rpc project RPC POINTS.csv``: ``lon,lat,h`` (deg, deg, m), optional ``point``.
-RPC_GROUND_POINTS = CsvSchema("POINTS.csv", (_RPC_POINT,) + _RPC_GROUND)
-#: ``pushbroom rpc localize RPC POINTS.csv``: ``col,row,h`` (px, px, m), optional ``point``.
-RPC_IMAGE_POINTS = CsvSchema("POINTS.csv", (_RPC_POINT,) + _RPC_PIXEL + (Column("h", NumberCells(COORDINATE_M)),))
-#: ``pushbroom rpc refine RPC CONTROL.csv OUT``: ``lon,lat,h,col,row``, optional ``point`` and
-#: ``sigma`` (px; an empty cell or no column: ``--sigma-px``).
-RPC_CONTROL = CsvSchema("CONTROL.csv", (_RPC_POINT,) + _RPC_GROUND + _RPC_PIXEL + (
+#: ``pushbroom rpc project RPC POINTS.csv``: ``lon,lat,h`` (deg, deg, m), optional ``point``,
+#: further columns kept (docs/rpc.md).
+RPC_GROUND_POINTS = CsvSchema("POINTS.csv", (_POINT_ID,) + _RPC_GROUND, extra_columns=True)
+#: ``pushbroom rpc localize RPC POINTS.csv``: ``col,row,h`` (px, px, m), optional ``point``,
+#: further columns kept.
+RPC_IMAGE_POINTS = CsvSchema("POINTS.csv", (_POINT_ID,) + _RPC_PIXEL + (Column("h", NumberCells(COORDINATE_M)),),
+                             extra_columns=True)
+#: ``pushbroom rpc refine RPC CONTROL.csv OUT`` (and ``--check CHECK.csv``): ``lon,lat,h,col,row``,
+#: optional ``point`` and ``sigma`` (px; an empty cell or no column: ``--sigma-px``), further
+#: columns ignored.
+RPC_CONTROL = CsvSchema("CONTROL.csv", (_POINT_ID,) + _RPC_GROUND + _RPC_PIXEL + (
     Column("sigma", SigmaCells(sigma_range("px", fixed=False), "a positive sigma {span} or an empty cell (the "
-                               "default --sigma-px)"), required=False),))
+                               "default --sigma-px)"), required=False),), extra_columns=True)
 
 # ---------------------------------------------------------------------------------------------
 # sensor model files (docs/ortho.md): one table per ``type``

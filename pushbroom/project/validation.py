@@ -566,11 +566,14 @@ class CsvSchema:
     ``alternatives`` are groups of columns of which a file gives exactly one (its first group
     by default): attitudes as ``omega,phi,kappa`` (+ their sigmas) or as ``roll,pitch,heading``.
     A group's first three columns are required once it is chosen, the rest optional.
+    ``extra_columns``: columns of other names are accepted (:meth:`extra_names`) instead of
+    refused, for the point files of the command line that keep or ignore them.
     """
 
     file: str
     columns: tuple
     alternatives: tuple = ()
+    extra_columns: bool = False
 
     def column(self, name: str) -> Column:
         return next(c for c in self.columns if c.name == name)
@@ -589,7 +592,7 @@ class CsvSchema:
         """Read ``folder / file`` (or the file itself) and check its header against the columns."""
         path = Path(folder)
         path = path / self.file if path.is_dir() else path
-        return self._checked(read_csv(path, required=self.required, optional=self.optional))
+        return self._checked(read_csv(path, required=self.required, optional=self.optional, extra=self.extra_columns))
 
     def read_file(self, path) -> CsvTable:
         """Read the CSV file ``path`` named on the command line (``file`` is only its placeholder
@@ -597,7 +600,12 @@ class CsvSchema:
         path = Path(path)
         if not path.exists():
             raise ProjectFormatError("expected a CSV file, found none", path=path)
-        return self._checked(read_csv(path, required=self.required, optional=self.optional))
+        return self._checked(read_csv(path, required=self.required, optional=self.optional, extra=self.extra_columns))
+
+    def extra_names(self, table: CsvTable) -> tuple:
+        """The columns of ``table`` that are none of :attr:`columns`, in file order."""
+        known = {c.name for c in self.columns}
+        return tuple(name for name in table.header if name not in known)
 
     def _checked(self, table: CsvTable) -> CsvTable:
         """The table, once its header gives exactly one group of the :attr:`alternatives`."""
@@ -605,7 +613,8 @@ class CsvSchema:
             group = self.alternative(table)
             others = {n for g in self.alternatives if g is not group for n in g}
             check_header(table.path, table.header_line, table.header, self.required + group[:3],
-                         tuple(n for n in self.optional if n not in others and n not in group[:3]))
+                         tuple(n for n in self.optional if n not in others and n not in group[:3]),
+                         extra=self.extra_columns)
         return table
 
     def alternative(self, table: CsvTable) -> tuple:

@@ -180,6 +180,7 @@ def adjust_rpc_block(
     model: str = "shift",
     options: SolverOptions | None = None,
     eliminate_points: bool = True,
+    export: bool = True,
     **export_options,
 ) -> RPCBlockResult:
     """Adjust image-space corrections of RPC images with tie and control points.
@@ -196,6 +197,9 @@ def adjust_rpc_block(
     options : SolverOptions, optional
     eliminate_points : bool
         Eliminate the ground points by the Schur complement (reduced normal equations).
+    export : bool
+        Export the refined models as RPC00B (False: ``rpcs`` are None and ``export_error_px``
+        NaN, for repeated refinements that need the corrections alone).
     **export_options
         Passed to :func:`pushbroom.rpc.correction.corrected_rpc` (fit options for inexact exports).
 
@@ -259,6 +263,7 @@ def adjust_rpc_block(
                               np.stack([observations.col, observations.row], 1), observations.sigma_px))
     component = SatelliteImagesComponent(satellite, frame, 1.0)
     component.rpc_export_options = export_options
+    component.export_rpcs = export
     ground = GroundPointTable(control.point, frame.to_frame(given), control.sigma_m, np.array(["control"] * len(control)))
     assembly = assemble(ground, [component], failure_note="the RPCs")
     problem = assembly.problem

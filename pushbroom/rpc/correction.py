@@ -127,4 +127,4 @@ def corrected_rpc(rpc: RPC, correction, **fit_options):
         lambda lon, lat, h: apply_correction(rpc, correction, lon, lat, h),
         bounds, width=rpc.width, height=rpc.height, **fit_options,
     )  # fmt: skip
-    return fitted, report.max_error_px
+    return fitted.replace(satellite_id=rpc.satellite_id), report.max_error_px

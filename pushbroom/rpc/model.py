@@ -65,6 +65,7 @@ _GDAL_KEYS = {
     "lon_off": "LONG_OFF", "height_off": "HEIGHT_OFF", "line_scale": "LINE_SCALE", "samp_scale": "SAMP_SCALE",
     "lat_scale": "LAT_SCALE", "lon_scale": "LONG_SCALE", "height_scale": "HEIGHT_SCALE",
     "err_bias": "ERR_BIAS", "err_rand": "ERR_RAND", "width": "width", "height": "height",
+    "satellite_id": "satId",
 }  # fmt: skip
 
 _COEFFICIENT_NAMES = ("line_num", "line_den", "samp_num", "samp_den")
@@ -188,6 +189,9 @@ class RPC:
         RPC00B error estimates (metres), NaN when unknown.
     width, height : int or None
         Image size in pixels when the source file states it.
+    satellite_id : str or None
+        The satellite's name when the source file states it (RPB ``satId``, DigitalGlobe
+        ``SATID``), written back by the writers that have a place for it.
     """
 
     line_num: np.ndarray
@@ -208,6 +212,7 @@ class RPC:
     err_rand: float = float("nan")
     width: int | None = None
     height: int | None = None
+    satellite_id: str | None = None
     source: str | None = field(default=None, compare=False)
 
     def __post_init__(self):
@@ -238,6 +243,12 @@ class RPC:
                 raise _refuse(name, f"expected the image {name} as a positive whole number of pixels, found {value!r}",
                               self.source)
             object.__setattr__(self, name, int(value))
+        if self.satellite_id is not None:
+            text = str(self.satellite_id).strip()
+            if not text or any(c in text for c in '";\n\r'):
+                raise _refuse("satellite_id", f"expected a name without quotes, semicolons or line breaks, found "
+                                              f"{self.satellite_id!r}", self.source)
+            object.__setattr__(self, "satellite_id", text)
 
     # -- construction ---------------------------------------------------------------------------
     @classmethod
@@ -486,11 +497,12 @@ class RPC:
             self.height_off - abs(self.height_scale), self.height_off + abs(self.height_scale),
         )  # fmt: skip
 
-    def to_geotiff(self, path, width=None, height=None):
-        """Write the model into a GeoTIFF; see :func:`pushbroom.rpc.writers.write_geotiff`."""
+    def to_geotiff(self, path, width=None, height=None, image=None):
+        """Write the model into a new GeoTIFF, a copy of ``image`` or a carrier without pixels; see
+        :func:`pushbroom.rpc.writers.write_geotiff`."""
         from .writers import write_geotiff
 
-        return write_geotiff(self, path, width=width, height=height)
+        return write_geotiff(self, path, width=width, height=height, image=image)
 
     def to_rpb(self, path):
         """Write the model as a DigitalGlobe RPB file; see :func:`pushbroom.rpc.writers.write_rpb`."""

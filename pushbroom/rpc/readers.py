@@ -15,6 +15,9 @@ Formats (recognised by content; GDAL rasters by their file name extension):
   line and sample offsets;
 - DigitalGlobe XML (``isd`` holding an ``RPB`` element).
 
+The satellite's name is kept where the format has it: RPB ``satId``, DigitalGlobe ``SATID``, and
+``satellite_id`` of the JSON this package writes.
+
 Anything else is refused with :class:`frame.errors.InputError` naming the file and what was found.
 """
 
@@ -33,6 +36,7 @@ from .model import RPC
 
 __all__ = [
     "read_rpc",
+    "is_raster_file",
     "rpc_from_mapping",
     "read_gdal_raster",
     "read_ikonos_text",
@@ -68,11 +72,9 @@ def read_rpc(path) -> RPC:
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: no such RPC file")
-    if path.suffix.lower() in GDAL_RASTER_SUFFIXES:
+    if is_raster_file(path):
         return read_gdal_raster(path)
     raw = path.read_bytes()
-    if raw[:4] in (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+"):
-        return read_gdal_raster(path)
     text = _decoded(raw)
     stripped = text.lstrip()
     if stripped.startswith("<"):
@@ -92,7 +94,23 @@ def read_rpc(path) -> RPC:
     )
 
 
-def rpc_from_mapping(metadata: dict, source=None, width=None, height=None) -> RPC:
+_TIFF_MAGIC = (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+")
+
+
+def is_raster_file(path) -> bool:
+    """True when :func:`read_rpc` reads ``path`` through GDAL as a raster: a raster's file name
+    extension (:data:`GDAL_RASTER_SUFFIXES`) or the TIFF magic number."""
+    path = Path(path)
+    if path.suffix.lower() in GDAL_RASTER_SUFFIXES:
+        return True
+    try:
+        with open(path, "rb") as stream:
+            return stream.read(4) in _TIFF_MAGIC
+    except OSError:
+        return False
+
+
+def rpc_from_mapping(metadata: dict, source=None, width=None, height=None, satellite_id=None) -> RPC:
     """An :class:`RPC` from GDAL RPC-domain keys (case-insensitive); values strings or numbers."""
     upper = {str(k).strip().upper(): v for k, v in metadata.items()}
     where = f"{source}: " if source else ""
@@ -109,7 +127,8 @@ def rpc_from_mapping(metadata: dict, source=None, width=None, height=None) -> RP
         if key in upper:
             value = _number(upper[key], key, source)
             values[key.lower()] = value if value >= 0 else float("nan")
-    return RPC(**values, width=width, height=height, source=None if source is None else str(source))
+    return RPC(**values, width=width, height=height, satellite_id=satellite_id or None,
+               source=None if source is None else str(source))
 
 
 def _number(value, key, source, line=None):
@@ -256,12 +275,20 @@ _RPB_KEYS = {
 def read_rpb(path, text=None) -> RPC:
     """DigitalGlobe RPB: ``key = value;`` statements, coefficient lists as ``( a, b, ... );``."""
     text = _text(path, text)
-    metadata = {}
+    metadata, satellite_id = {}, None
     for match in re.finditer(r"(\w+)\s*=\s*(\([^)]*\)|[^;\n]*)\s*;", text):
         key = match.group(1).upper()
         if key in _RPB_KEYS:
             metadata[_RPB_KEYS[key]] = match.group(2).strip().strip("()").strip('"')
-    return rpc_from_mapping(metadata, source=path)
+        elif key == "SATID":
+            satellite_id = _satellite_id(match.group(2).strip().strip('"'))
+    return rpc_from_mapping(metadata, source=path, satellite_id=satellite_id)
+
+
+def _satellite_id(text):
+    """A satellite name as read, None when the file says it is unknown (RPB writers put ``UNKNOWN``)."""
+    text = (text or "").strip()
+    return None if not text or text.upper() == "UNKNOWN" else text
 
 
 def read_json(path, text=None) -> RPC:
@@ -278,7 +305,12 @@ def read_json(path, text=None) -> RPC:
             width, height = document.get("width"), document.get("height")
             if width is None and isinstance(document.get("size"), list) and len(document["size"]) == 2:
                 width, height = document["size"]
-            return rpc_from_mapping(candidate, source=path, width=width, height=height)
+            satellite_id = document.get("satellite_id")
+            if satellite_id is not None and not isinstance(satellite_id, str):
+                raise ProjectFormatError(f"expected the satellite's name as text, found {satellite_id!r}", path=path,
+                                         column="satellite_id")
+            return rpc_from_mapping(candidate, source=path, width=width, height=height,
+                                    satellite_id=_satellite_id(satellite_id))
     raise InputError(f"{path}: JSON without GDAL RPC keys (looked at the top, 'RPC' and 'metadata'/'RPC')")
 
 
@@ -354,4 +386,8 @@ def read_digitalglobe_xml(path, root=None) -> RPC:
     imd = root.find("IMD")
     if imd is not None and imd.find("NUMCOLUMNS") is not None and imd.find("NUMROWS") is not None:
         width, height = (_number(imd.find(tag).text, tag, path) for tag in ("NUMCOLUMNS", "NUMROWS"))
-    return rpc_from_mapping(metadata, source=path, width=width, height=height)
+    satellite = rpb.find("SATID")
+    if satellite is None and imd is not None:
+        satellite = imd.find("IMAGE/SATID")
+    satellite_id = _satellite_id(satellite.text) if satellite is not None else None
+    return rpc_from_mapping(metadata, source=path, width=width, height=height, satellite_id=satellite_id)

@@ -131,6 +131,9 @@ class SatelliteImagesComponent(ImageComponent):
         self.frame = computation_frame
         #: fit options of RPC00B exports that are not exact (:func:`pushbroom.rpc.correction.corrected_rpc`)
         self.rpc_export_options = {}
+        #: False: the corrections only, no RPC00B export of the refined RPC images (its rpc is None;
+        #: for repeated refinements that need the correction alone, e.g. leave-one-out)
+        self.export_rpcs = True
         self.rotation = np.asarray(computation_frame.frame_from_ecef, dtype=float)  # R_fe
         self.origin = np.asarray(computation_frame.origin_ecef_m, dtype=float)      # o
         self.images = []
@@ -470,7 +473,8 @@ class SatelliteImagesComponent(ImageComponent):
             sigma = s0 * np.sqrt(np.maximum(np.diag(block), 0.0))
         sigma = np.where(pset.free[image.node], sigma, 0.0)
         if image.kind == "rpc":
-            refined, fit_error = corrected_rpc(image.model, values, **self.rpc_export_options)
+            refined, fit_error = (corrected_rpc(image.model, values, **self.rpc_export_options) if self.export_rpcs
+                                  else (None, float("nan")))
             return SatelliteImageResult(image.id, image.sensor_id, image.kind, image.correction, RPC_CORRECTION_NAMES,
                                         values, sigma, pset.free[image.node].copy(), refined, refined, fit_error)
         from ..georef.adapters import SatelliteSensor

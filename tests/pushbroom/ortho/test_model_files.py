@@ -132,9 +132,7 @@ def test_bad_model_files_name_the_key(tmp_path, text, column):
 
 def test_ortho_command_with_the_images_own_rpc(scene, smooth_strip, tmp_path, capsys):
     _, image, rpc, _ = smooth_strip
-    src = tmp_path / "with_rpc.tif"
-    shutil.copy(image, src)
-    write_geotiff(rpc, src)
+    src = write_geotiff(rpc, tmp_path / "with_rpc.tif", image=image)  # a copy of the image with its RPC
     out = tmp_path / "o.tif"
     code = main(["ortho", str(src), "--rpc", "--dem", str(scene.dem_path), "--crs", "EPSG:32632",
                  "--resolution", "1.0", "--out", str(out), "--tile", "128", "--quiet"])

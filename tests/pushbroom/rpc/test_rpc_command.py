@@ -23,15 +23,15 @@ def test_project_and_localize_round_trip(rpc_data, tmp_path, capsys):
     image = np.genfromtxt(tmp_path / "image.csv", delimiter=",", names=True, dtype=None, encoding="utf-8")
     assert list(image["status"]) == ["ok"] * 5
     col, row = (v.tolist() for v in rpc.project(np.array(lon), np.array(lat), 25.0))
-    np.testing.assert_allclose(image["col"], col, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(image["col"], col, rtol=0, atol=5e-7)  # written with 6 decimals
     points = tmp_path / "points.csv"
     points.write_text("col,row,h\n" + "".join(f"{c!r},{r!r},25\n" for c, r in zip(col, row)))
     assert main(["rpc", "localize", str(rpc_file), str(points)]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
-    assert lines[0] == "point,lon,lat,status" and len(lines) == 6
-    assert all(line.endswith(",ok") for line in lines[1:])
+    assert lines[0] == "point,lon,lat,h,status" and len(lines) == 6
+    assert all(line.endswith(",25.0000,ok") for line in lines[1:])
     values = np.array([[float(v) for v in line.split(",")[1:3]] for line in lines[1:]])
-    np.testing.assert_allclose(values, np.stack([lon, lat], 1), atol=1e-10)
+    np.testing.assert_allclose(values, np.stack([lon, lat], 1), atol=1e-10)  # 10 decimals of a degree
 
 
 def test_refine_and_convert(rpc_data, tmp_path, capsys):
@@ -135,9 +135,9 @@ def test_localize_writes_a_status_and_exits_1_when_a_point_fails(tmp_path, capsy
     assert main(["rpc", "localize", str(model), str(pixels)]) == 1
     captured = capsys.readouterr()
     header, rows = _rows(captured.out)
-    assert header == "point,lon,lat,status"
-    assert rows[0][3] == "ok" and [float(v) for v in rows[0][1:3]] == pytest.approx([10.005, 45.005], abs=1e-12)
-    assert rows[1] == ["high", "", "", "outside_domain"]
+    assert header == "point,lon,lat,h,status"
+    assert rows[0] == ["a", "10.0050000000", "45.0050000000", "100.0000", "ok"]
+    assert rows[1] == ["high", "", "", "1000000.0000", "outside_domain"]
     assert "1 point(s) without a result (1 outside_domain)" in captured.err
 
 
@@ -184,11 +184,14 @@ def test_rpc_project_and_localize_refuse_a_bad_cell_naming_file_line_and_column(
     assert "Traceback" not in err and not out.exists()
 
 
-def test_rpc_inputs_refuse_unknown_columns_and_missing_files(tmp_path, capsys, plane_model):
+def test_rpc_inputs_refuse_missing_and_repeated_columns_and_missing_files(tmp_path, capsys, plane_model):
     points = tmp_path / "points.csv"
-    points.write_text("point,lon,lat,h,sigma\na,10.0,45.0,100.0,1\n")  # sigma belongs to refine's control
+    points.write_text("point,lon,latitude,h\na,10.0,45.0,100.0\n")
     assert main(["rpc", "project", str(plane_model), str(points)]) == 2
-    assert "points.csv, line 1, column 'sigma': unknown column 'sigma'" in capsys.readouterr().err
+    assert "points.csv, line 1, column 'lat': missing required column 'lat'" in capsys.readouterr().err
+    points.write_text("point,lon,lat,h,lat\na,10.0,45.0,100.0,45.0\n")
+    assert main(["rpc", "project", str(plane_model), str(points)]) == 2
+    assert "column 'lat': expected each column once, found 'lat' twice" in capsys.readouterr().err
     assert main(["rpc", "localize", str(plane_model), str(tmp_path / "absent.csv")]) == 2
     assert "absent.csv: expected a CSV file, found none" in capsys.readouterr().err
 

@@ -7,8 +7,11 @@ import pytest
 import rasterio
 from rasterio.transform import RPCTransformer
 
+from frame.errors import InputError
 from helpers.rasters import blank_geotiff
+from helpers.synthetic_rpc import plane_rpc
 from pushbroom.rpc import RPC
+from pushbroom.rpc.writers import rpb_text, rpc_json_text
 
 pytestmark = pytest.mark.filterwarnings("ignore::rasterio.errors.NotGeoreferencedWarning")
 
@@ -90,15 +93,76 @@ def assert_same_model(a, b, rtol):
         np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=rtol)
 
 
-def test_geotiff_update_keeps_pixels(rpc_data, tmp_path):
-    rpc = RPC.from_file(rpc_data / "rpc_IKONOS.txt")
-    path = tmp_path / "image.tif"
-    pixels = np.arange(48, dtype="uint8").reshape(1, 6, 8)
+# Issue 13, item 3: write_geotiff updated an existing GeoTIFF in place (the user's image), and
+# `rpc refine ... OUT.tif` wrote a blank raster.  Now a copy of the image is written, atomically.
+
+
+def _image(path, compress="lzw", overviews=False, **profile):
+    """A 3-band 16-bit image of 40 x 30 pixels with nodata and its own (plane) RPC, the pixels returned."""
+    pixels = (np.arange(3 * 30 * 40, dtype="uint16").reshape(3, 30, 40) * 7) % 4099
+    options = dict(driver="GTiff", width=40, height=30, count=3, dtype="uint16", nodata=4098, compress=compress,
+                   rpcs=plane_rpc().to_rasterio())
+    options.update(profile)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        with rasterio.open(path, "w", driver="GTiff", width=8, height=6, count=1, dtype="uint8") as dataset:
-            dataset.write(pixels)
-    rpc.to_geotiff(path)
-    with rasterio.open(path) as dataset:
+        with rasterio.open(path, "w", **options) as dataset:
+            dataset.write(pixels.astype(options["dtype"]))
+            if overviews:
+                dataset.build_overviews([2, 4])
+    return pixels.astype(options["dtype"])
+
+
+def test_geotiff_copy_keeps_the_pixels_and_never_touches_the_image(rpc_data, tmp_path):
+    rpc = RPC.from_file(rpc_data / "rpc_IKONOS.txt")
+    source = tmp_path / "scene.tif"
+    pixels = _image(source, overviews=True)
+    before = source.read_bytes()
+    out = tmp_path / "refined.tif"
+    assert rpc.to_geotiff(out, image=source) == out
+    with rasterio.open(out) as dataset:
         np.testing.assert_array_equal(dataset.read(), pixels)
+        assert (dataset.count, dataset.dtypes[0], dataset.nodata) == (3, "uint16", 4098)
+        assert dataset.compression.value == "LZW" and dataset.overviews(1) == [2, 4]
         assert_same_model(RPC.from_gdal(dataset.rpcs.to_gdal()), rpc, rtol=1e-14)
+    assert source.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["refined.tif", "scene.tif"]  # no temporaries left
+
+    # a file written here is replaced; the image itself, or any raster not written here, is refused
+    other = plane_rpc(samp_off=20.0, line_off=15.0, samp_scale=20.0, line_scale=15.0)
+    other.to_geotiff(out, image=source)
+    assert RPC.from_file(out) == other
+    for target, image in ((source, source), (source, None), (tmp_path / "scene_copy.tif", None)):
+        if target.name == "scene_copy.tif":
+            target.write_bytes(before)
+        with pytest.raises(InputError, match="never"):
+            rpc.to_geotiff(target, image=image)
+        assert target.read_bytes() == before
+
+
+def test_geotiff_copy_of_a_lossy_image_is_lossless_and_checks_the_size(tmp_path):
+    source = tmp_path / "scene.tif"
+    _image(source, compress="jpeg", count=3, dtype="uint8", nodata=None, photometric="rgb")
+    with rasterio.open(source) as dataset:
+        decoded = dataset.read()
+    out = plane_rpc(width=40, height=30).to_geotiff(tmp_path / "copy.tif", image=source)
+    with rasterio.open(out) as dataset:
+        assert dataset.compression.value == "DEFLATE"
+        np.testing.assert_array_equal(dataset.read(), decoded)
+    with pytest.raises(InputError, match="the image is 40 x 30 pixels, the RPC is of an image of 41 x 30"):
+        plane_rpc(width=41, height=30).to_geotiff(tmp_path / "wrong.tif", image=source)
+    assert not (tmp_path / "wrong.tif").exists()
+
+
+def test_rpb_json_and_txt_keep_the_satellite_size_and_errors(tmp_path):
+    rpc = plane_rpc(width=1000, height=800, satellite_id="WV02", err_bias=1.5, err_rand=0.25)
+    rpc.to_rpb(tmp_path / "m.rpb")
+    (tmp_path / "m.json").write_text(rpc_json_text(rpc))
+    for name in ("m.rpb", "m.json"):
+        back = RPC.from_file(tmp_path / name)
+        assert back == rpc and back.satellite_id == "WV02" and (back.err_bias, back.err_rand) == (1.5, 0.25)
+    assert 'satId = "WV02";' in (tmp_path / "m.rpb").read_text()
+    assert (RPC.from_file(tmp_path / "m.json").width, RPC.from_file(tmp_path / "m.json").height) == (1000, 800)
+    unknown = plane_rpc()
+    assert 'satId = "UNKNOWN";' in rpb_text(unknown) and RPC.from_gdal(unknown.to_gdal()).satellite_id is None
+    (tmp_path / "u.rpb").write_text(rpb_text(unknown))
+    assert RPC.from_file(tmp_path / "u.rpb").satellite_id is None

@@ -1,6 +1,7 @@
 """``pushbroom georef``: the command line around the satellite models."""
 
 import csv
+import re
 
 import numpy as np
 import pytest
@@ -92,3 +93,27 @@ def test_georef_refuses_a_bad_cell_naming_file_line_and_column(tmp_path, capsys,
     err = capsys.readouterr().err
     assert f"input.csv, line 3, column '{column}': {expected}" in err, err
     assert "Traceback" not in err and not out.exists()
+
+
+def test_georef_point_files_keep_further_columns_and_use_the_decimals_of_rpc(tmp_path, capsys, dimap):
+    """Issue 13, item 3: the point commands share their files: an optional point column, further
+    columns kept after status (renamed input_<name> where the output has the name), one number format."""
+    pixels = tmp_path / "pixels.csv"
+    pixels.write_text("col,row,h_ellipsoidal,x,remark\n10.5,20.25,0,7,\"first, kept\"\n1500,2900,850.5,8,second\n")
+    assert main(["georef", str(dimap), "--to-ground", str(pixels)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == "point,x,y,z,status,input_x,remark"
+    rows = [line.split(",") for line in lines[1:]]
+    assert [r[0] for r in rows] == ["0", "1"] and [r[4] for r in rows] == ["ok", "ok"]
+    assert [r[5] for r in rows] == ["7", "8"] and lines[1].endswith(',"first, kept"')
+    # degrees with 10 decimals and metres with 4, as rpc localize writes them; pixels with 6 as rpc project
+    assert all(re.fullmatch(r"-?\d+\.\d{10}", r[i]) for r in rows for i in (1, 2))
+    assert all(re.fullmatch(r"-?\d+\.\d{4}", r[3]) for r in rows)
+    ground = tmp_path / "ground.csv"
+    ground.write_text("\n".join(lines[:1] + lines[1:]) + "\n")
+    assert main(["georef", str(dimap), "--to-image", str(ground)]) == 0
+    back = capsys.readouterr().out.splitlines()
+    assert back[0] == "point,col,row,status,input_status,input_x,remark"
+    assert all(re.fullmatch(r"\d,-?\d+\.\d{6},-?\d+\.\d{6},ok,ok,\d,.*", line) for line in back[1:])
+    np.testing.assert_allclose([[float(v) for v in line.split(",")[1:3]] for line in back[1:]],
+                               [[10.5, 20.25], [1500.0, 2900.0]], atol=1e-3)
