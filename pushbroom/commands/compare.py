@@ -77,8 +77,8 @@ def _compare(args) -> int:
         raise InputError(f"--round-control: expected a positive number of metres, found {args.round_control}")
     comparison = compare_block(block, entries, counts, repeat=args.repeat, seed=args.seed,
                                round_control=args.round_control, local_origin=origin,
-                               rpc_refinement=args.rpc_refinement,
-                                     progress=None if args.quiet else (lambda m: print(m, file=sys.stderr)))
+                               rpc_refinement=args.rpc_refinement, rpc_max_fit_error_px=args.rpc_max_fit_error_px,
+                               progress=None if args.quiet else (lambda m: print(m, file=sys.stderr)))
     report = text_report(comparison)
     files = {"compare.txt": report, "compare.csv": runs_csv(comparison)}
     if figures_available():
@@ -116,6 +116,9 @@ def register(commands, simulate_kinds) -> None:
                         "Table 2); errors are computed against the unrounded coordinates")
     p.add_argument("--rpc-refinement", choices=("shift", "shift_drift", "affine"), default="affine",
                    help="image-space correction of the rpc model estimated from the control (default affine)")
+    p.add_argument("--rpc-max-fit-error-px", type=float, default=0.5, metavar="PX",
+                   help="an image's RPC whose fit to its a priori model errs by more (check grid maximum) is unusable "
+                        "and left out of the rpc model, with the reason (default 0.5, as rpc fit --max-error-px)")
     p.add_argument("--local-origin", metavar="LON,LAT,H", default=None,
                    help="rpc on a crs-local project: the geodetic position assumed for the origin of the local "
                         "east-north-up coordinates (default 0,45,0)")

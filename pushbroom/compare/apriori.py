@@ -115,11 +115,23 @@ def apriori_images(block) -> list:
 
 @dataclass
 class ImageRpc:
-    """An RPC fitted to one image's a priori model, with its fit report (None and a reason on failure)."""
+    """An RPC fitted to one image's a priori model, with its fit report (None and a reason on failure).
+
+    ``unusable``: the fit succeeded but its report is worse than the comparison's threshold
+    (:meth:`judged`): ``rpc`` is None, ``report`` kept, ``reason`` says why.
+    """
 
     rpc: object
     report: object
     reason: str = ""
+    unusable: bool = False
+
+    def judged(self, max_error_px: float) -> "ImageRpc":
+        """This fit, or an unusable one when its check grid's maximum error exceeds ``max_error_px``."""
+        if self.rpc is None or self.report is None or self.report.max_error_px <= max_error_px:
+            return self
+        return ImageRpc(None, self.report, f"RPC unusable: its fit to the a priori model errs by more than "
+                                           f"{max_error_px:g} px (--rpc-max-fit-error-px)", unusable=True)
 
 
 class _AprioriSensor:

@@ -45,7 +45,7 @@ from .registry import ModelEntry
 from .rounding import round_to
 from .selection import random_subset, well_distributed
 
-__all__ = ["RunResult", "Comparison", "ComparisonContext", "compare_block", "compare_frame_block", "block_kind",
+__all__ = ["RunResult", "RUN_STATUSES", "run_status", "Comparison", "ComparisonContext", "compare_block", "compare_frame_block", "block_kind",
            "evaluate_frame_rigorous"]
 
 @dataclass
@@ -70,6 +70,12 @@ class RunResult:
     check_vectors : ndarray (n, 4)
         Measured (col, row) and error (d_col, d_row) of every evaluated check observation.
     seconds : float
+    status : str
+        One of :data:`RUN_STATUSES` (:func:`run_status`): ``ok``; ``exact``, every fit without
+        redundancy (as many unknowns as observations: the control residuals are 0 by
+        construction, so the control tables are None); ``unusable``, no image had a usable fit
+        (fit reports worse than the stated threshold, see the note); ``not_evaluated``, no
+        number at all (see the note).
     """
 
     model: str
@@ -82,6 +88,27 @@ class RunResult:
     note: str = ""
     check_vectors: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
     seconds: float = 0.0
+    status: str = "ok"
+
+
+#: The states of a run (:attr:`RunResult.status`).
+RUN_STATUSES = ("ok", "exact", "unusable", "not_evaluated")
+
+
+def run_status(ground: dict, pixels: dict, counts: dict) -> str:
+    """The :attr:`RunResult.status` of an evaluator's tables and counts.
+
+    ``counts`` may say ``images_exact`` (fitted images without redundancy) and
+    ``images_unusable`` (images whose fit was left out as unusable).
+    """
+    fitted = counts.get("images_fitted", 0)
+    if fitted == 0 and counts.get("images_unusable", 0) > 0:
+        return "unusable"
+    if all(table is None for tables in (ground, pixels) for table in tables.values()):
+        return "not_evaluated"
+    if fitted > 0 and counts.get("images_exact", 0) == fitted:
+        return "exact"
+    return "ok"
 
 
 @dataclass
@@ -114,6 +141,9 @@ class ComparisonContext:
         Assumed (lon, lat, h) of a local block's origin, for models in geodetic coordinates.
     rpc_refinement : str
         Image-space correction of the ``rpc`` model.
+    rpc_max_fit_error_px : float
+        An image's RPC whose fit to its a priori model errs by more (the fit report's maximum on
+        its check grid) is unusable: left out of the ``rpc`` model, with the reason.
     cache : dict
         For results that do not depend on the control (e.g. the RPCs fitted to the a priori models).
     notes : list
@@ -127,6 +157,7 @@ class ComparisonContext:
     reference: np.ndarray
     local_origin: tuple | None = None
     rpc_refinement: str = "affine"
+    rpc_max_fit_error_px: float = 0.5
     cache: dict = field(default_factory=dict)
     notes: list = field(default_factory=list)
 
@@ -139,6 +170,7 @@ def _evaluate_image_models(entry: ModelEntry, block: FrameBlock, obs: Observatio
     is_control[control] = True
     control_obs = (obs.ground_point >= 0) & is_control[np.maximum(obs.ground_point, 0)]
     models, reasons = [None] * obs.n_images, {}
+    exact = np.zeros(obs.n_images, dtype=bool)  # fitted without redundancy: residuals 0 by construction
     residual_blocks = []
     for k in range(obs.n_images):  # one vectorised fit per image
         sel = np.flatnonzero(control_obs & (obs.image == k))
@@ -150,9 +182,10 @@ def _evaluate_image_models(entry: ModelEntry, block: FrameBlock, obs: Observatio
             reasons[reason] = reasons.get(reason, 0) + 1
             continue
         models[k] = model
+        exact[k] = model.fit_result.redundancy == 0
         residual_blocks.append(model.fit_result.residuals if entry.ground_to_image else None)
     fitted = np.flatnonzero([m is not None for m in models])
-    counts = {"images_fitted": int(len(fitted)), "images": obs.n_images}
+    counts = {"images_fitted": int(len(fitted)), "images": obs.n_images, "images_exact": int(exact.sum())}
     note = "; ".join(f"{n} image(s): {r}" for r, n in reasons.items())
     empty = {"control": None, "check": None}
     if len(fitted) == 0:
@@ -186,7 +219,8 @@ def _evaluate_image_models(entry: ModelEntry, block: FrameBlock, obs: Observatio
 
     c_sel, c_pred, c_est, c_given, _ = evaluate(control)
     k_sel, k_pred, k_est, k_given, k_ok = evaluate(check) if len(check) else (np.zeros(0, int),) * 2 + (None,) * 3
-    pixels = {"control": pixel_error_table(c_pred, obs.col_row[c_sel]),
+    redundant = ~exact[obs.image[c_sel]]  # the control residuals of exactly determined fits say nothing
+    pixels = {"control": pixel_error_table(c_pred[redundant], obs.col_row[c_sel[redundant]]),
               "check": pixel_error_table(k_pred, obs.col_row[k_sel]) if len(check) else None}
     ground = {"control": ground_error_table(c_est, c_given) if len(c_est) else None,
               "check": ground_error_table(k_est, k_given) if len(check) and len(k_est) else None}
@@ -211,6 +245,7 @@ def evaluate_frame_rigorous(block: FrameBlock, obs: ObservationArrays, control: 
     result = adjust_block(sub, options)
     bundle = result.bundle
     counts = {"images_fitted": len(block.images), "images": len(block.images),
+              "images_exact": len(block.images) if result.redundancy == 0 else 0,
               "check_points_evaluated": int(len(bundle.check_index)), "check_points": int(len(check))}
     note = "" if result.converged else "the adjustment did not converge"
     role = bundle.point_role[bundle.observation_point]
@@ -268,7 +303,7 @@ def block_kind(block) -> str:
 
 def compare_block(block, entries: list, control_counts, repeat: int | None = None, seed: int = 0,
                   progress=None, round_control: float | None = None, local_origin=None,
-                  rpc_refinement: str = "affine") -> Comparison:
+                  rpc_refinement: str = "affine", rpc_max_fit_error_px: float = 0.5) -> Comparison:
     """Fit every model with every control count and evaluate it at the check points.
 
     Parameters
@@ -293,6 +328,10 @@ def compare_block(block, entries: list, control_counts, repeat: int | None = Non
         (:mod:`pushbroom.compare.geodetic`; default lon 0, lat 45 deg, h 0).
     rpc_refinement : {"shift", "shift_drift", "affine"}
         Image-space correction of the ``rpc`` model.
+    rpc_max_fit_error_px : float
+        Largest error (px, the fit report's maximum on its independent check grid) of an image's
+        RPC fitted to its a priori model for the ``rpc`` model to use it; worse fits are
+        unusable, left out with the reason (default 0.5 px, as ``rpc fit --max-error-px``).
 
     Returns
     -------
@@ -317,11 +356,15 @@ def compare_block(block, entries: list, control_counts, repeat: int | None = Non
 
     if rpc_refinement not in REFINEMENTS:
         raise InputError(f"--rpc-refinement: expected one of {', '.join(REFINEMENTS)}, found {rpc_refinement!r}")
+    if not (isinstance(rpc_max_fit_error_px, (int, float)) and np.isfinite(rpc_max_fit_error_px)
+            and rpc_max_fit_error_px > 0):
+        raise InputError(f"--rpc-max-fit-error-px: expected a positive number of pixels, found {rpc_max_fit_error_px!r}")
     kind = block_kind(block)
     reference = np.asarray(gp.xyz, dtype=float)
     fit_block = block if round_control is None else _rounded_block(block, round_control)
     obs = ObservationArrays(block)
-    context = ComparisonContext(block, fit_block, kind, obs, reference, local_origin, rpc_refinement)
+    context = ComparisonContext(block, fit_block, kind, obs, reference, local_origin, rpc_refinement,
+                                rpc_max_fit_error_px)
     rng = np.random.default_rng(seed)
     runs = []
     xy = np.asarray(gp.xyz, dtype=float)[pool, :2]
@@ -343,8 +386,18 @@ def compare_block(block, entries: list, control_counts, repeat: int | None = Non
                     n = {"images_fitted": 0, "images": obs.n_images, "check_points_evaluated": 0,
                          "check_points": int(len(check))}
                     note, vectors = f"not solvable: {exc}", np.zeros((0, 4))
+                status = run_status(ground, pixels, n)
+                if status == "exact":  # residuals that are 0 by construction are no result
+                    ground, pixels = {**ground, "control": None}, {**pixels, "control": None}
+                    exact_note = "no redundancy (as many unknowns as observations): the control residuals are 0 " \
+                                 "by construction and not tabulated"
+                    note = f"{note}; {exact_note}" if note else exact_note
+                elif n.get("images_exact", 0):
+                    exact_note = (f"{n['images_exact']} of {n['images_fitted']} fitted image(s) without redundancy: "
+                                  "their control residuals (0 by construction) are left out of the image table")
+                    note = f"{note}; {exact_note}" if note else exact_note
                 run = RunResult(entry.name, count, r, [str(i) for i in np.asarray(gp.ids)[control]], ground, pixels,
-                                n, note, vectors, time.perf_counter() - started)
+                                n, note, vectors, time.perf_counter() - started, status)
                 runs.append(run)
                 if progress:
                     progress(f"{entry.name}: {count} control points" + (f", draw {r + 1}" if repeat else "")

@@ -37,6 +37,7 @@ def evaluate_linescan_rigorous(block, obs, control, check, reference):
     bundle = result.bundle
     line = bundle.line_obs
     counts = {"images_fitted": len(block.images), "images": len(block.images),
+              "images_exact": len(block.images) if result.redundancy == 0 else 0,
               "check_points_evaluated": int(len(bundle.check_index)), "check_points": int(len(check))}
     note = "" if result.converged else "the adjustment did not converge"
     role = bundle.point_role[line["point"]]

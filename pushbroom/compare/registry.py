@@ -134,13 +134,18 @@ def _rpc(context, control, check):
         heights = height_range(mapping.to_geodetic(context.reference)[2])  # ellipsoidal
         fits = [fit_image_rpc(image, mapping, heights) for image in apriori_images(context.block)]
         context.cache["rpc"] = (mapping, fits)
+        fits = [f.judged(context.rpc_max_fit_error_px) for f in fits]
+        context.cache["rpc"] = (mapping, fits)
         reports = [f.report for f in fits if f.report is not None]
         if reports:
             worst = max(reports, key=lambda r: r.max_error_px)
             rms = float(np.sqrt(np.mean([r.rms_error_px**2 for r in reports])))
+            unusable = sum(f.unusable for f in fits)
             context.notes.append(
                 f"rpc: RPCs fitted to the a priori rigorous models of {len(reports)} of {len(fits)} images "
-                f"(ground: {mapping.description}); independent check grid RMS {rms:.3g} px, max {worst.max_error_px:.3g} px")
+                f"(ground: {mapping.description}); independent check grid RMS {rms:.3g} px, max {worst.max_error_px:.3g} px"
+                + (f"; {unusable} of them unusable (max error above {context.rpc_max_fit_error_px:g} px, "
+                   "--rpc-max-fit-error-px): left out of the rpc model" if unusable else ""))
     mapping, fits = context.cache["rpc"]
     return evaluate_rpc(fits, context.fit_block, context.obs, control, check, context.reference, mapping,
                         context.rpc_refinement)

@@ -4,8 +4,10 @@ For every image an RPC00B fitted terrain-independently to its a priori rigorous 
 (:mod:`.apriori`, fitted once per comparison) is refined with the chosen control points it
 sees (:func:`pushbroom.rpc.refine`: the image-space correction ``shift``, ``shift_drift`` or
 ``affine``, Grodecki & Dial 2003), in geodetic coordinates of :class:`.geodetic.GeodeticMapping`.
-Images without a usable RPC, or with too few control points for the correction, are left out
-and counted.  Evaluation as for the other per-image models:
+Images without an RPC, with an unusable one (its fit to the a priori model worse than the
+comparison's threshold), or with too few control points for the correction, are left out and
+counted; the control residuals of refinements without redundancy are left out of the image
+table.  Evaluation as for the other per-image models:
 
 - pixels: the refined RPC's projection of the given coordinates minus the measurements (at the
   control: the refinement residuals);
@@ -35,7 +37,8 @@ def evaluate_rpc(image_rpcs, block, obs, control, check, reference, mapping, ref
     Parameters
     ----------
     image_rpcs : list of apriori.ImageRpc
-        One per image of the block (``rpc`` None where none could be fitted).
+        One per image of the block (``rpc`` None where none could be fitted or the fit is
+        ``unusable``: left out, with its reason).
     block : FrameBlock or LinescanBlock
         Its ground coordinates are those given to the model (rounded, if so asked).
     obs : evaluation.ObservationArrays
@@ -58,10 +61,13 @@ def evaluate_rpc(image_rpcs, block, obs, control, check, reference, mapping, ref
     is_control[control] = True
     control_obs = (obs.ground_point >= 0) & is_control[np.maximum(obs.ground_point, 0)]
     refined, reasons = [None] * obs.n_images, {}
+    exact = np.zeros(obs.n_images, dtype=bool)  # refined without redundancy
+    unusable = 0
     for k in range(obs.n_images):  # one refinement per image, vectorised inside
         if image_rpcs[k].rpc is None:
-            reason = f"no RPC: {image_rpcs[k].reason}"
+            reason = image_rpcs[k].reason if image_rpcs[k].unusable else f"no RPC: {image_rpcs[k].reason}"
             reasons[reason] = reasons.get(reason, 0) + 1
+            unusable += image_rpcs[k].unusable
             continue
         sel = np.flatnonzero(control_obs & (obs.image == k))
         p = obs.ground_point[sel]
@@ -76,8 +82,10 @@ def evaluate_rpc(image_rpcs, block, obs, control, check, reference, mapping, ref
             reasons[f"{refinement} refinement: {reason}"] = reasons.get(f"{refinement} refinement: {reason}", 0) + 1
             continue
         refined[k] = result.rpc
+        exact[k] = result.redundancy == 0
     fitted = np.flatnonzero([r is not None for r in refined])
-    counts = {"images_fitted": int(len(fitted)), "images": obs.n_images, "check_points": int(len(check))}
+    counts = {"images_fitted": int(len(fitted)), "images": obs.n_images, "check_points": int(len(check)),
+              "images_exact": int(exact.sum()), "images_unusable": int(unusable)}
     note = "; ".join(f"{n} image(s): {r}" for r, n in reasons.items())
     if len(fitted) == 0:
         counts["check_points_evaluated"] = 0
@@ -117,7 +125,8 @@ def evaluate_rpc(image_rpcs, block, obs, control, check, reference, mapping, ref
         return sel[good], predicted[good], estimated, reference[points][ok], ok
 
     c_sel, c_pred, c_est, c_given, _ = evaluate(control)
-    pixels = {"control": pixel_error_table(c_pred, obs.col_row[c_sel]), "check": None}
+    redundant = ~exact[obs.image[c_sel]]  # the control residuals of exactly determined refinements say nothing
+    pixels = {"control": pixel_error_table(c_pred[redundant], obs.col_row[c_sel[redundant]]), "check": None}
     ground = {"control": ground_error_table(c_est, c_given) if len(c_est) else None, "check": None}
     vectors = np.zeros((0, 4))
     counts["check_points_evaluated"] = 0

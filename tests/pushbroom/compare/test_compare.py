@@ -168,6 +168,10 @@ def test_command_refuses_unavailable_model_with_exit_code_2(project, tmp_path, c
     assert "unknown model 'rpcs'" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
     assert main(["compare", str(project), "--control-counts", "3,x"]) == 2
+    assert main(["compare", str(project), "--models", "rpc", "--rpc-max-fit-error-px", "-1", "--out",
+                 str(tmp_path / "x")]) == 2
+    assert "--rpc-max-fit-error-px: expected a positive number of pixels, found -1.0" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
 
 
 def test_rounded_control_is_improved_by_the_rigorous_adjustment(project):

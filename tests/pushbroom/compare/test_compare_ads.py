@@ -24,7 +24,9 @@ def sim():
 
 @pytest.fixture(scope="module")
 def comparison(sim):
-    return compare_block(sim.block, resolve_models(MODELS, "pushbroom"), [3, 28])
+    # The RPCs of line images of an aircraft are far from their a priori models (tens to thousands of
+    # pixels): accepted here, to compare what the rpc model would give (by default they are unusable).
+    return compare_block(sim.block, resolve_models(MODELS, "pushbroom"), [3, 28], rpc_max_fit_error_px=1e9)
 
 
 def _run(comparison, model, count):
@@ -137,6 +139,25 @@ def test_rpc_does_not_depend_on_the_assumed_origin_of_a_local_block(tmp_path):
         assert abs(a.ground["check"]["rmse"][axis] - b.ground["check"]["rmse"][axis]) < 1e-3
 
 
+def test_unusable_rpc_fits_and_exact_fits_are_marked_not_tabulated(sim):
+    """Issue 13, item 4: an RPC whose fit to its a priori model is off by 1e3 px was tabulated like a
+    result, and an affine model of 4 points per image (8 unknowns, 8 observations) showed 0.000."""
+    result = compare_block(sim.block, resolve_models(["rpc", "affine"], "pushbroom"), [4])
+    rpc, affine = result.runs
+    assert rpc.status == "unusable" and rpc.counts["images_unusable"] == 6 and rpc.counts["images_fitted"] == 0
+    assert "RPC unusable: its fit to the a priori model errs by more than 0.5 px" in rpc.note
+    assert all(table is None for tables in (rpc.ground, rpc.pixels) for table in tables.values())
+    (note,) = [n for n in result.notes if n.startswith("rpc:")]
+    assert "6 of them unusable (max error above 0.5 px, --rpc-max-fit-error-px): left out of the rpc model" in note
+    assert affine.status == "exact" and affine.counts["images_exact"] == affine.counts["images_fitted"] == 6
+    assert affine.ground["control"] is None and affine.pixels["control"] is None
+    assert affine.ground["check"]["rmse"]["x"] > 0 and "0 by construction" in affine.note
+    from pushbroom.compare.tables import text_report
+
+    text = text_report(result)
+    assert "unusable: no image's fit is usable" in text and "   exact    exact" in text
+
+
 def test_command_on_an_ads_project(sim, tmp_path):
     project = write_ads_project(sim, tmp_path / "ads")
     out = tmp_path / "cmp"
@@ -145,7 +166,8 @@ def test_command_on_an_ads_project(sim, tmp_path):
     assert code == 0
     rows = list(csv.DictReader((out / "compare.csv").read_text().splitlines()))
     assert [r["model"] for r in rows] == ["rigorous", "rpc", "dlt"]
-    assert all(int(r["check_points_evaluated"]) == SPEC.check_points for r in rows)
+    assert [r["status"] for r in rows] == ["ok", "unusable", "ok"]  # the aircraft's RPCs are not usable
+    assert [int(r["check_points_evaluated"]) for r in rows] == [SPEC.check_points, 0, SPEC.check_points]
     assert float(rows[0]["check_rmse_x_m"]) < float(rows[2]["check_rmse_x_m"])
     assert "lon 10, lat 50 deg" in (out / "compare.txt").read_text()
     assert main(["compare", str(project), "--local-origin", "10,50", "--out", str(tmp_path / "x")]) == 2
