@@ -13,6 +13,8 @@ import tempfile
 from importlib import import_module, resources
 from pathlib import Path
 
+import numpy as np
+
 from frame.errors import InputError, NotSolvableError, OrientationError
 
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_NOT_SOLVABLE = 0, 1, 2, 3
@@ -86,6 +88,36 @@ def command_demo(args) -> int:
     return _run(lambda: _adjust(project, project / "out", echo_report=True))
 
 
+class DefaultsShownFormatter(argparse.HelpFormatter):
+    """Help that states every option's default: ``(default: ...)`` after its help, lists as their
+    values, an empty list as ``none``; not for flags (default False), options without a default
+    (None) and required ones."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        default = action.default
+        if (not action.option_strings or action.required or default is None or default is False
+                or default is argparse.SUPPRESS or "%(default)" in text):
+            return text
+        if isinstance(default, (list, tuple)):
+            shown = " ".join(str(v) for v in default) if default else "none"
+        else:
+            shown = str(default)
+        return f"{text} (default: {shown.replace('%', '%%')})"
+
+
+def figures_text(figures: dict) -> str:
+    """``name value, ...`` of a simulator's figures: numbers to 6 significant digits (307.2, not
+    307.20000000000005), whole numbers and text as they are; other values left out."""
+    parts = []
+    for name, value in figures.items():
+        if isinstance(value, bool) or isinstance(value, (int, np.integer)) or isinstance(value, str):
+            parts.append(f"{name} {value}")
+        elif isinstance(value, (float, np.floating)):
+            parts.append(f"{name} {float(value):.6g}")
+    return ", ".join(parts)
+
+
 def command_simulate(args) -> int:
     from .simulate import FrameBlockSpec, simulate_frame_block
 
@@ -112,7 +144,7 @@ def command_simulate(args) -> int:
         block = simulate_frame_block(spec, Path(args.out))
         stats = block.stats if isinstance(block.stats, dict) else {}
         print(f"simulated frame block written to {args.out} (truth in {Path(args.out) / 'truth'}): "
-              + ", ".join(f"{k} {v}" for k, v in stats.items() if isinstance(v, (int, float, str))))
+              + figures_text(stats))
         return EXIT_OK
 
     return _run(action)
@@ -155,13 +187,18 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("simulate", help="write a synthetic block with its truth")
     kinds = p.add_subparsers(dest="kind", required=True)  # `simulate KIND`: modules add kinds too
-    f = kinds.add_parser("frame", help="an aerial frame block: strips with 60/30 overlap")
+    f = kinds.add_parser("frame", help="an aerial frame block: strips with 60/30 overlap",
+                         description="Write a synthetic aerial frame block (a DMC camera at GSD 10 cm, 60 % "
+                                     "forward and 30 % side overlap, sine-wave terrain) with its truth in OUT/truth.",
+                         formatter_class=DefaultsShownFormatter)
     f.add_argument("--out", required=True, help="project folder to write")
-    f.add_argument("--strips", type=int, default=4)
-    f.add_argument("--images-per-strip", type=int, default=10)
-    f.add_argument("--points-per-image", type=float, default=100)
-    f.add_argument("--control-points", type=int, default=8)
-    f.add_argument("--check-points", type=int, default=20)
+    f.add_argument("--strips", type=int, default=4, help="parallel strips, flown alternately in opposite directions")
+    f.add_argument("--images-per-strip", type=int, default=10, help="images of each strip")
+    f.add_argument("--points-per-image", type=float, default=100,
+                   help="tie-point grid density: grid points per image footprint")
+    f.add_argument("--control-points", type=int, default=8,
+                   help="full control points: block corners, strip ends, then inside and random")
+    f.add_argument("--check-points", type=int, default=20, help="check points, stratified random over the block")
     f.add_argument("--sigma-px", type=float, default=0.5, help="image noise (px)")
     f.add_argument("--gnss-sigma", type=float, default=0.05, help="GNSS position noise (m)")
     f.add_argument("--imu-sigma", type=float, default=0.005, help="IMU attitude noise (deg)")
@@ -177,7 +214,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="written free in [gnss_imu] (a priori zero) instead of known at the true values")
     f.add_argument("--strip-correction", choices=("none", "shift", "shift_drift"), default="none",
                    help="[gnss_imu] strip_correction written")
-    f.add_argument("--seed", type=int, default=1)
+    f.add_argument("--seed", type=int, default=1, help="seed of the random numbers (the same seed, the same block)")
     f.set_defaults(func=command_simulate)
     for module_name in COMMAND_MODULES:
         import_module(module_name).register(sub, kinds)  # (commands, simulate kinds)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..cli import EXIT_OK, run_guarded
+from ..cli import EXIT_OK, DefaultsShownFormatter, figures_text, run_guarded
 
 __all__ = ["register"]
 
@@ -31,7 +31,7 @@ def command_simulate_ads(args) -> int:
         sim = simulate_ads_block(spec)
         write_ads_project(sim, Path(args.out))
         print(f"simulated ADS block written to {args.out} (truth in {Path(args.out) / 'truth'}): "
-              + ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in sim.stats.items()))
+              + figures_text(sim.stats))
         return EXIT_OK
 
     return run_guarded(action)
@@ -39,14 +39,16 @@ def command_simulate_ads(args) -> int:
 
 def register(commands, simulate_kinds) -> None:
     """Add ``simulate ads``."""
-    p = simulate_kinds.add_parser("ads", help="a three-line ADS block: strips with GNSS/IMU, control and check points")
+    p = simulate_kinds.add_parser("ads", help="a three-line ADS block: strips with GNSS/IMU, control and check points",
+                                  description="Write a synthetic three-line (ADS) block with its truth in OUT/truth.",
+                                  formatter_class=DefaultsShownFormatter)
     p.add_argument("--out", required=True, help="project folder to write")
-    p.add_argument("--strips", type=int, default=3)
+    p.add_argument("--strips", type=int, default=3, help="parallel strips")
     p.add_argument("--length", type=float, default=2000.0, help="ground length of the strips (m)")
     p.add_argument("--strip-spacing", type=float, default=1000.0, help="distance between strips (m)")
     p.add_argument("--height", type=float, default=2000.0, help="flying height above ground (m)")
     p.add_argument("--tie-spacing", type=float, default=120.0, help="tie point grid spacing (m)")
-    p.add_argument("--check-points", type=int, default=20)
+    p.add_argument("--check-points", type=int, default=20, help="check points, random over the block")
     p.add_argument("--control-points", type=int, default=4,
                    help="control points: the 4 block corners and, beyond 4, random ones over the block")
     p.add_argument("--relief", type=float, default=25.0, help="amplitude of the terrain's sine waves (m)")
@@ -55,7 +57,7 @@ def register(commands, simulate_kinds) -> None:
                    help="true boresight misalignment (deg)")
     p.add_argument("--model", choices=("gnss_imu", "orientation_fixes", "polynomial"), default="gnss_imu",
                    help="trajectory model written to [trajectory]")
-    p.add_argument("--seed", type=int, default=7)
+    p.add_argument("--seed", type=int, default=7, help="seed of the random numbers (the same seed, the same block)")
     p.add_argument("--bending", type=float, default=0.0, metavar="PX",
                    help="bend the CCD lines by about PX pixels at their ends (truth in truth/calibration.json)")
     p.add_argument("--focal-error", type=float, default=0.0, metavar="MM",

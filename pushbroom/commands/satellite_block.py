@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..cli import EXIT_OK, run_guarded
+from ..cli import EXIT_OK, DefaultsShownFormatter, run_guarded
 
 __all__ = ["register"]
 
@@ -44,18 +44,20 @@ def command_simulate_satellite(args) -> int:
 
 def register(commands, simulate_kinds) -> None:
     """Add ``simulate satellite``."""
-    p = simulate_kinds.add_parser("satellite", help="satellite images (RPC or rigorous) of one target with known biases")
+    p = simulate_kinds.add_parser("satellite", help="satellite images (RPC or rigorous) of one target with known biases",
+                                  description="Write a block of satellite views of one target with known biases, and "
+                                              "its truth in OUT/truth.", formatter_class=DefaultsShownFormatter)
     p.add_argument("--out", required=True, help="project folder to write")
     p.add_argument("--kind", choices=("rpc", "satellite"), default="rpc",
                    help="rpc: RPB files with image-space biases; satellite: CSM ISDs with orbit corrections")
     p.add_argument("--correction", help="the correction of the sensor (rpc: shift, shift_drift, affine; satellite: "
-                                        "attitude, attitude_rate, attitude_position); default the first")
+                                        "attitude, attitude_rate, attitude_position) (default: the first of the kind)")
     p.add_argument("--pitch", type=float, nargs="+", default=[-20.0, 0.0, 20.0], metavar="DEG",
                    help="pitch angle of each view (deg)")
     p.add_argument("--lon", type=float, default=13.5, help="target longitude (deg)")
     p.add_argument("--lat", type=float, default=39.75, help="target latitude (deg)")
     p.add_argument("--grid", type=int, default=8, help="ground points per side of the grid")
-    p.add_argument("--check-points", type=int, default=8)
+    p.add_argument("--check-points", type=int, default=8, help="ground points of the grid written as check points")
     p.add_argument("--sigma-px", type=float, default=0.1, help="image noise (px)")
-    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--seed", type=int, default=1, help="seed of the random numbers (the same seed, the same block)")
     p.set_defaults(func=command_simulate_satellite)
