@@ -9,7 +9,7 @@ from .block import GroundControl, ImagePoints, RPCBlockResult, adjust_rpc_block
 from .fit import FitReport, fit_rpc
 from .model import RPC, Localization
 from .readers import read_rpc
-from .refine import ControlPoints, Refinement, refine
+from .refine import ControlPoints, LeaveOneOut, Refinement, ResidualStatistics, leave_one_out, refine
 
 __all__ = [
     "RPC",
@@ -18,6 +18,9 @@ __all__ = [
     "refine",
     "ControlPoints",
     "Refinement",
+    "ResidualStatistics",
+    "leave_one_out",
+    "LeaveOneOut",
     "adjust_rpc_block",
     "ImagePoints",
     "GroundControl",
