@@ -27,7 +27,6 @@ number) or ``not_converged`` (localize); the numbers of such rows are empty (doc
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -236,7 +235,7 @@ def _convert(args) -> int:
 
 def register(commands, simulate_kinds) -> None:
     """Add ``pushbroom rpc ...`` to the command line."""
-    from ..cli import run_guarded
+    from ..cli import DefaultsShownFormatter, run_guarded
 
     parser = commands.add_parser("rpc", help="RPC00B models: project, localize, refine, convert, fit")
     sub = parser.add_subparsers(dest="rpc_command", required=True)
@@ -254,7 +253,7 @@ def register(commands, simulate_kinds) -> None:
     p.set_defaults(func=lambda a: run_guarded(lambda: _localize(a)))
 
     p = sub.add_parser("refine", help="estimate an image-space correction from control points",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                       formatter_class=DefaultsShownFormatter)
     p.add_argument("rpc", help="RPC file (any format of 'rpc project'); a raster's copy carries a .tif OUT")
     p.add_argument("control", help="CSV with lon,lat,h,col,row, optional point and sigma (px); further columns ignored")
     p.add_argument("out", help="refined RPC to write: .tif, .rpb, .txt (_RPC.TXT) or .json")
