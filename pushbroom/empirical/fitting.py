@@ -40,7 +40,7 @@ from frame.errors import DegenerateGeometryError, InputError, NotSolvableError
 
 from .normalisation import Normalisation
 
-__all__ = ["ModelForm", "FitResult", "fit_form", "fit_kind", "fit_data", "points_array", "check_points_array", "ground_degeneracy",
+__all__ = ["ModelForm", "FitResult", "FittedModel", "fit_form", "fit_kind", "fit_data", "points_array", "check_points_array", "ground_degeneracy",
            "RANK_TOLERANCE"]
 
 #: Smallest singular value of the column-equilibrated design matrix, relative to the largest,
@@ -234,6 +234,22 @@ def _check_rank(form: ModelForm, c0: np.ndarray, u: np.ndarray) -> None:
             f"{form.name}: the {len(u)} control points cannot determine the {form.n_coefficients} coefficients: "
             f"{form.degeneracy(u)}"
         )
+
+
+
+class FittedModel:
+    """Base of the fitted empirical models: they hold a :class:`FitResult` in ``fit_result``,
+    whose (normalised) coefficients and covariance they expose."""
+
+    fit_result: FitResult
+
+    @property
+    def coefficients(self) -> np.ndarray:
+        return self.fit_result.coefficients
+
+    @property
+    def covariance(self) -> np.ndarray:
+        return self.fit_result.covariance
 
 
 def fit_form(form: ModelForm, inputs, outputs, sigma, *, input_name="inputs", output_name="outputs",

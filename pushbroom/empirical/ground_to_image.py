@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import status as st
-from .fitting import FitResult, fit_form, points_array
+from .fitting import FitResult, FittedModel, fit_form, points_array
 
 __all__ = ["GroundToImageModel", "Projection", "Localization"]
 
@@ -58,7 +58,7 @@ class Localization:
     status: np.ndarray
 
 
-class GroundToImageModel:
+class GroundToImageModel(FittedModel):
     """A fitted ground-to-image model; subclasses set ``form`` (a form with ``numerator_denominator``).
 
     Attributes
@@ -83,15 +83,6 @@ class GroundToImageModel:
         """
         return cls(fit_form(cls.form, ground_xyz, col_row, sigma_px, input_name="ground_xyz",
                             output_name="col_row", options=options))
-
-    # Convenience views of the fit.
-    @property
-    def coefficients(self) -> np.ndarray:
-        return self.fit_result.coefficients
-
-    @property
-    def covariance(self) -> np.ndarray:
-        return self.fit_result.covariance
 
     @property
     def ground_normalisation(self):

@@ -25,7 +25,7 @@ import numpy as np
 from frame.errors import InputError
 
 from . import status as st
-from .fitting import FitResult, fit_form, points_array
+from .fitting import FitResult, FittedModel, fit_form, points_array
 from .ground_to_image import Localization, Projection
 from .linear_form import LinearForm
 
@@ -65,7 +65,7 @@ class Poly2DForm(LinearForm):
         return f"the image points lie on a curve of degree {self.degree} (add well-distributed points)"
 
 
-class Poly2DModel:
+class Poly2DModel(FittedModel):
     """A fitted 2D polynomial image -> ground (see the module docstring).
 
     Attributes
@@ -91,14 +91,6 @@ class Poly2DModel:
         form = Poly2DForm(degree)
         return cls(form, fit_form(form, col_row, ground, sigma_m, input_name="col_row", output_name="ground_xy",
                                   options=options))
-
-    @property
-    def coefficients(self) -> np.ndarray:
-        return self.fit_result.coefficients
-
-    @property
-    def covariance(self) -> np.ndarray:
-        return self.fit_result.covariance
 
     def localize(self, col_row, height=None) -> Localization:
         """Ground (X, Y, Z) of image points (n, 2) px: Z is ``height`` (NaN without it)."""
