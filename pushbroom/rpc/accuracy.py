@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geodesy.crs import WGS84
+from .intersection import metres_per_degree
 from .correction import image_frame
 from .model import RPC
 
@@ -55,11 +55,7 @@ def ground_sample_distance_m(rpc: RPC) -> float:
     if not converged:  # the centre of the normalised domain is as good a place for a scale
         lon, lat = rpc.lon_off, rpc.lat_off
     jacobian = np.asarray(rpc.project_jacobian(lon, lat, h), dtype=float)[:, :2]  # px per degree
-    phi = np.radians(lat)
-    w = np.sqrt(1.0 - WGS84.e2 * np.sin(phi) ** 2)
-    n_m, m_m = WGS84.a_m / w, WGS84.a_m * (1.0 - WGS84.e2) / w**3
-    metres_per_degree = np.radians(1.0) * np.array([(n_m + h) * np.cos(phi), m_m + h])
-    g = np.linalg.inv(jacobian / metres_per_degree)  # m per px
+    g = np.linalg.inv(jacobian / np.array(metres_per_degree(lat, h)))  # m per px
     return float(np.sqrt(np.sum(g**2) / 2.0))
 
 
