@@ -20,7 +20,7 @@ from frame.errors import InputError, NotSolvableError, OrientationError
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_NOT_SOLVABLE = 0, 1, 2, 3
 
 
-def _adjust(project: Path, out: Path, echo_report: bool) -> int:
+def _adjust(project: Path, out: Path, quiet: bool) -> int:
     """Read a project, adjust it with every kind of image it holds (frame, pushbroom strips, satellite), write every output."""
     from frame.bundle import BundleOptions
 
@@ -49,13 +49,14 @@ def _adjust(project: Path, out: Path, echo_report: bool) -> int:
     n_obs = len(block.observations) + (len(block.frame.observations) if isinstance(block, LinescanBlock)
                                        and block.frame is not None else 0) + (
         len(satellite.observations) if satellite is not None else 0)
-    print(f"adjusting {block.name!r}: {', '.join(parts)}, {n_obs} image observations", file=sys.stderr)
+    if not quiet:
+        print(f"adjusting {block.name!r}: {', '.join(parts)}, {n_obs} image observations", file=sys.stderr)
     result = adjust_project_block(block, options)
     files = result_files(result)
     write_files_atomically(out, files)
-    if echo_report:
+    if not quiet:
         sys.stdout.write(files["report.txt"])
-    print(f"results written to {out}", file=sys.stderr)
+        print(f"results written to {out}", file=sys.stderr)
     return EXIT_OK if result.converged else EXIT_NOT_CONVERGED
 
 
@@ -73,7 +74,7 @@ def _run(action) -> int:
 def command_adjust(args) -> int:
     project = Path(args.project)
     out = Path(args.out) if args.out else project / "out"
-    return _run(lambda: _adjust(project, out, echo_report=not args.quiet))
+    return _run(lambda: _adjust(project, out, quiet=args.quiet))
 
 
 def command_demo(args) -> int:
@@ -85,7 +86,7 @@ def command_demo(args) -> int:
     with resources.as_file(source) as folder:
         shutil.copytree(folder, project, dirs_exist_ok=True, ignore=shutil.ignore_patterns("out", "truth"))
     print(f"demo: bundled {kind} block copied to {project}", file=sys.stderr)
-    return _run(lambda: _adjust(project, project / "out", echo_report=True))
+    return _run(lambda: _adjust(project, project / "out", quiet=False))
 
 
 class DefaultsShownFormatter(argparse.HelpFormatter):
@@ -178,7 +179,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("adjust", help="adjust a project folder (frame or pushbroom) and write its results")
     p.add_argument("project", help="project folder (project.toml and CSV files)")
     p.add_argument("--out", help="output folder (default PROJECT/out)")
-    p.add_argument("--quiet", action="store_true", help="do not print the report")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors and warnings (no progress, no report)")
     p.set_defaults(func=command_adjust)
 
     p = sub.add_parser("demo", help="adjust the bundled example block and print its report")

@@ -62,6 +62,16 @@ def test_adjust_writes_every_output_and_report_json_as_specified(project, capsys
     assert len(residuals) - 1 == report["counts"]["image_observations"]
 
 
+def test_quiet_prints_nothing_and_writes_everything(project, capsys):
+    assert main(["adjust", str(project), "--out", str(project / "quiet"), "--quiet"]) == 0
+    printed = capsys.readouterr()
+    assert printed.out == "" and printed.err == ""
+    assert (project / "quiet" / "report.json").exists()
+    assert main(["adjust", str(project), "--out", str(project / "loud")]) == 0
+    printed = capsys.readouterr()
+    assert "RMSE" in printed.out and "results written to" in printed.err
+
+
 def test_report_check_table_matches_the_points_file(project):
     assert main(["adjust", str(project), "--out", str(project / "elsewhere"), "--quiet"]) == 0
     report = json.loads((project / "elsewhere" / "report.json").read_text())
