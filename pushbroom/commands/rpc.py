@@ -154,6 +154,8 @@ def _control_points(path, sigma_px, option):
     from .point_files import read_point_file
 
     points = read_point_file(path, RPC_CONTROL)
+    if len(points) == 0:
+        raise InputError(f"{path}: expected at least one point below the header, found none ({option})")
     if points.extra:
         print(f"pushbroom rpc refine: {option} {path}: columns not used: {', '.join(points.extra)}", file=sys.stderr)
     v = points.values

@@ -233,3 +233,14 @@ def test_the_control_file_is_projected_as_it_is_and_localize_output_projects_bac
     assert main(["rpc", "project", str(plane_model), str(tmp_path / "ground.csv")]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert lines == ["point,col,row,status,input_status,tag", "a,750.000000,250.000000,ok,ok,x"]
+
+
+@pytest.mark.parametrize("which", ["CONTROL", "--check"])
+def test_a_point_file_without_points_is_refused_naming_it(tmp_path, capsys, plane_model, control, which):
+    empty = tmp_path / "empty.csv"
+    empty.write_text("point,lon,lat,h,col,row\n")
+    out = tmp_path / "refined.rpb"
+    arguments = [str(empty), str(out)] if which == "CONTROL" else [str(control[0]), str(out), "--check", str(empty)]
+    assert main(["rpc", "refine", str(plane_model), *arguments]) == 2
+    assert f"empty.csv: expected at least one point below the header, found none ({which})" in capsys.readouterr().err
+    assert not out.exists()
