@@ -327,7 +327,7 @@ def test_a_strip_block_whose_observations_all_drop_out_exits_3(folder, tmp_path,
     samples = (p / "trajectory.csv").read_text().splitlines()
     (p / "trajectory.csv").write_text("\n".join(r for r in samples if r.startswith(("strip,", "#")) or r.split(",")[0] == strip) + "\n")
     (p / "ground_points.csv").write_text((p / "ground_points.csv").read_text().replace(",control", ",check"))
-    assert main(["adjust", str(p), "--quiet"]) == 3
+    assert main(["adjust", str(p)]) == 3  # not quiet: the progress line names the line images
     err = capsys.readouterr().err
     assert "no image observation can be used" in err and "line images" in err
     assert not (p / "out").exists()
