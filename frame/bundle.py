@@ -32,6 +32,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from .adjustment.accuracy import image_residual_summary
 from .adjustment.covariance import cofactors
 from .adjustment.manifolds import Euclidean, PositionRotation
 from .adjustment.normal_equations import Linearization, NormalEquationStructure
@@ -40,7 +41,6 @@ from .adjustment.problem import ObservationGroup, ParameterSet, Problem, Residua
 from .adjustment.reliability import observation_tests
 from .adjustment.robust import RobustWeighting
 from .adjustment.solver import SolverOptions, solve
-from .adjustment.accuracy import difference_table
 from .adjustment.statistics import AdjustmentStatistics, adjustment_statistics, redundancy_of, sigma0_of
 from .adjustment.variance_components import estimate_variance_components
 from .block import FrameBlock
@@ -49,6 +49,7 @@ from .camera import FrameCamera
 from .components import (DatumAnchors, IntersectionRays, ImageComponent, assemble, check_block_datum, positions_of,
                          prior_covariance, refuse_without_observations, sigma_parts)
 from .errors import InputError, NotSolvableError
+from .point_results import PointDifferences, point_results
 from .gnss_imu import BORESIGHT_SET, GNSS_IMU_DATA, LEVER_ARM_SET, STRIP_SET, gnss_imu_kind, perspective_centre_start
 from .rotation import opk_from_rotation, rotation_from_rotvec
 from .self_calibration.analysis import self_calibration_analysis
@@ -533,6 +534,10 @@ class BundleResult:
     #: sigma0, observation groups and their variance components, per observation r, w, MDB and
     #: its effects, the cofactor blocks of every parameter set.
     statistics: AdjustmentStatistics = None
+    #: Per control and per check point: adjusted - given with the posterior sigma, and the
+    #: control observations' w-tests (:class:`frame.point_results.PointDifferences`); None for none.
+    control_points: PointDifferences | None = None
+    check_points: PointDifferences | None = None
 
 
 def opk_covariance(rotations: np.ndarray, tangent_cov: np.ndarray) -> np.ndarray:
@@ -789,34 +794,15 @@ def adjust_block(block: FrameBlock, options: BundleOptions | None = None, bundle
                                                    solution.lin, solution.q, solution.statistics)
     sigma0, redundancy, dropped, s0 = solution.sigma0, solution.redundancy, solution.dropped, solution.covariance_sigma0
 
-    pts = problem.parameter_sets["points"]
-    points_sigma = stats.sigmas("points") if q is not None else np.full((len(pts), 3), np.nan)
-    # Zero sigmas of fixed coordinates are exact; dropped points are not determined at all.
-    points_sigma = np.where(pts.free, points_sigma, 0.0)
-    points_xyz = pts.values.copy()
-    lost = np.array([d["index"] for d in dropped], dtype=np.int64)
-    points_sigma[lost] = np.nan
-    points_xyz[lost] = np.nan
+    points = point_results(problem, stats, bundle.point_ids, bundle.control_index, bundle.check_index, dropped,
+                           block.ground_points)
 
     frame = _frame_results(bundle, stats, lin) if has_frame else _no_frame_results()
     extra = {c.name: c.results(problem, structure, q, sigma0, lin, stats) for c in components}
     extra = {name: value for name, value in extra.items() if value is not None}
     every_residual = ([frame["residuals_px"][frame["active"]]] if has_frame else []) + [
         r.residuals_px[r.active] for r in extra.values() if hasattr(r, "residuals_px")]
-    v = np.vstack(every_residual) if every_residual else np.zeros((0, 2))
-    image_residuals = {"rmse_px": float(np.sqrt(np.mean(v**2))) if len(v) else 0.0,
-                       "max_px": float(np.max(np.abs(v))) if len(v) else 0.0}
-    gp = block.ground_points
-    gp_index = {str(p): k for k, p in enumerate(gp.ids)}
-
-    def table(indices):
-        indices = np.setdiff1d(indices, lost)
-        if len(indices) == 0:
-            return None
-        reference = gp.xyz[[gp_index[str(p)] for p in bundle.point_ids[indices]]]
-        out = difference_table(pts.values[indices], reference)
-        return {"rmse": out["rmse"], "max_abs": out["max_abs"]}
-
+    image_residuals = image_residual_summary(np.vstack(every_residual) if every_residual else np.zeros((0, 2)))
     self_calibration = _analyse_self_calibration(bundle, structure, q, s0, redundancy) if has_frame else []
     return BundleResult(
         bundle=bundle,
@@ -831,15 +817,17 @@ def adjust_block(block: FrameBlock, options: BundleOptions | None = None, bundle
         eo_sigma=frame["eo_sigma"],
         interior=frame["interior"],
         interior_sigma=frame["interior_sigma"],
-        points_xyz=points_xyz,
-        points_sigma=points_sigma,
+        points_xyz=points.xyz,
+        points_sigma=points.sigma,
         residuals_px=frame["residuals_px"],
         observation_active=frame["active"],
         w=frame["w"],
         redundancy_numbers=frame["r"],
         blunders=blunders,
-        control=table(bundle.control_index),
-        check=table(bundle.check_index),
+        control=points.control_points.table() if points.control_points is not None else None,
+        check=points.check_points.table() if points.check_points is not None else None,
+        control_points=points.control_points,
+        check_points=points.check_points,
         image_residuals=image_residuals,
         robust_weights=frame["weights"](summary),
         snooping=options.snooping,

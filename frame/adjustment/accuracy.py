@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["difference_table"]
+__all__ = ["difference_table", "image_residual_summary"]
 
 
 def difference_table(estimated: np.ndarray, reference: np.ndarray, axes=("x", "y", "z")):
@@ -33,3 +33,13 @@ def difference_table(estimated: np.ndarray, reference: np.ndarray, axes=("x", "y
         "max_abs": {a: float(v) for a, v in zip(axes, max_abs)},
         "count": int(len(difference)),
     }
+
+
+def image_residual_summary(residuals_px: np.ndarray) -> dict:
+    """RMSE and maximum absolute value of the image residuals (n, 2) in px (report.json ``image_residuals``).
+
+    RMSE = sqrt(mean of every v_col^2 and v_row^2); both 0 without residuals.
+    """
+    v = np.asarray(residuals_px, dtype=float).reshape(-1, 2)
+    return {"rmse_px": float(np.sqrt(np.mean(v**2))) if len(v) else 0.0,
+            "max_px": float(np.max(np.abs(v))) if len(v) else 0.0}

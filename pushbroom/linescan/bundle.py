@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from frame.adjustment.accuracy import difference_table
+from frame.adjustment.accuracy import image_residual_summary
 from frame.adjustment.manifolds import Euclidean, PositionRotation
 from frame.adjustment.priors import euclidean_prior_kind
 from frame.adjustment.problem import ObservationGroup, ParameterSet, Problem, ResidualGroup
@@ -44,6 +44,7 @@ from frame.bundle import BundleOptions, FrameImages, opk_covariance, solve_block
 from frame.components import (DatumAnchors, ImageComponent, IntersectionRays, assemble, check_block_datum,
                               positions_of, sigma_parts)
 from frame.errors import InputError, NotSolvableError
+from frame.point_results import PointDifferences, point_results
 from frame.rotation import opk_from_rotation
 from frame.self_calibration.analysis import self_calibration_analysis
 
@@ -420,6 +421,10 @@ class LinescanResult:
     components: dict = field(default_factory=dict)
     #: The core's statistics (:class:`frame.adjustment.statistics.AdjustmentStatistics`).
     statistics: AdjustmentStatistics = None
+    #: Per control and per check point: adjusted - given with the posterior sigma
+    #: (:class:`frame.point_results.PointDifferences`); None for none.
+    control_points: PointDifferences | None = None
+    check_points: PointDifferences | None = None
 
     def calibrated_sensors(self) -> dict:
         """{sensor id: LineSensor} with the adjusted focal length and line calibrations (for project/localize)."""
@@ -502,18 +507,12 @@ def adjust_linescan_block(block, options: BundleOptions | None = None, bundle: L
                                                    solution.lin, solution.q, solution.statistics)
     sigma0, redundancy, dropped, s0 = solution.sigma0, solution.redundancy, solution.dropped, solution.covariance_sigma0
     line_group = problem.residual_groups[line_index]
-    pts = problem.parameter_sets["points"]
-    points_sigma = np.full((len(pts), 3), np.nan)
     w = r = None
     if q is not None:
-        points_sigma = stats.sigmas("points")
         tests = stats.tests[LINE_GROUP]
         r, w = tests.redundancy, tests.w
-    points_sigma = np.where(pts.free, points_sigma, 0.0)
-    points_xyz = pts.values.copy()
-    lost = np.array([d["index"] for d in dropped], dtype=np.int64)
-    points_sigma[lost] = np.nan  # dropped by data snooping: not determined at all
-    points_xyz[lost] = np.nan
+    points = point_results(problem, stats, bundle.point_ids, bundle.control_index, bundle.check_index, dropped,
+                           block.ground_points)
 
     # Residuals in pixels: v_col from y; v_row = -v_x / (dx/drow).
     raw = lin.raw_residuals[line_index]
@@ -529,9 +528,7 @@ def adjust_linescan_block(block, options: BundleOptions | None = None, bundle: L
     extra = {c.name: c.results(problem, structure, q, sigma0, lin, stats) for c in bundle.assembly.components}
     extra = {name: value for name, value in extra.items() if value is not None}
     all_v += [r.residuals_px[r.active] for r in extra.values() if hasattr(r, "residuals_px")]
-    v = np.vstack(all_v)
-    image_residuals = {"rmse_px": float(np.sqrt(np.mean(v**2))) if len(v) else 0.0,
-                       "max_px": float(np.max(np.abs(v))) if len(v) else 0.0}
+    image_residuals = image_residual_summary(np.vstack(all_v) if all_v else np.zeros((0, 2)))
 
     # Adjusted trajectories at the input sample times.
     trajectories = []
@@ -551,23 +548,14 @@ def adjust_linescan_block(block, options: BundleOptions | None = None, bundle: L
         boresight_sigma = np.where(bs.free, boresight_sigma, 0.0)
 
     line_calibration, focal_length, analysis = _calibration_results(bundle, structure, q, s0, int(redundancy))
-    gp = block.ground_points
-    gp_index = {str(p): k for k, p in enumerate(gp.ids)}
-
-    def table(indices):
-        indices = np.setdiff1d(indices, lost)
-        if len(indices) == 0:
-            return None
-        reference = gp.xyz[[gp_index[str(p)] for p in bundle.point_ids[indices]]]
-        out = difference_table(pts.values[indices], reference)
-        return {"rmse": out["rmse"], "max_abs": out["max_abs"]}
-
     result = LinescanResult(
         bundle=bundle, summary=summary, converged=summary.converged, iterations=summary.iterations,
         seconds=time.perf_counter() - started, sigma0=sigma0, redundancy=int(redundancy),
-        points_xyz=points_xyz, points_sigma=points_sigma, residuals_px=residuals_px,
+        points_xyz=points.xyz, points_sigma=points.sigma, residuals_px=residuals_px,
         frame_residuals_px=frame_px, observation_active=active, w=w, redundancy_numbers=r, blunders=blunders,
-        control=table(bundle.control_index), check=table(bundle.check_index), image_residuals=image_residuals,
+        control=points.control_points.table() if points.control_points is not None else None,
+        check=points.check_points.table() if points.check_points is not None else None,
+        control_points=points.control_points, check_points=points.check_points, image_residuals=image_residuals,
         trajectories=trajectories, boresight_rad=boresight, boresight_sigma_rad=boresight_sigma,
         snooping=options.snooping,
         robust_weights=summary.weights[line_index] if summary.weights is not None else None,
