@@ -49,6 +49,11 @@ def _adjust(project: Path, out: Path, echo_report: bool) -> int:
         len(satellite.observations) if satellite is not None else 0)
     print(f"adjusting {block.name!r}: {', '.join(parts)}, {n_obs} image observations", file=sys.stderr)
     result = adjust_project_block(block, options)
+    from .project.report_figures import figures_available
+
+    if not figures_available():
+        print("pushbroom: matplotlib is not installed (the plots extra): report.html is written without figures",
+              file=sys.stderr)
     files = result_files(result)
     write_files_atomically(out, files)
     if echo_report:

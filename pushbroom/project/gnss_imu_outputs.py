@@ -15,6 +15,7 @@ import numpy as np
 
 from frame.gnss_imu import BORESIGHT_SET, LEVER_ARM_SET, STRIP_SET
 
+from .statistics_report import value_with_sigma
 from .toml_file import toml_text
 
 __all__ = ["gnss_imu_result", "gnss_imu_files", "gnss_imu_report", "gnss_imu_text"]
@@ -87,7 +88,7 @@ def gnss_imu_text(result) -> str:
     out.write("\n  GNSS/IMU as recorded (value +- posterior sigma; 'fixed' where not estimated)\n")
 
     def cell(value, sigma, free, digits):
-        return f"{value:+.{digits}f} {'fixed' if not free else f'+- {sigma:.{digits}f}'}"
+        return value_with_sigma(value, sigma, free, f"+.{digits}f")
 
     for k, camera_id in enumerate(lever["ids"]):
         out.write(f"  {camera_id}: lever arm (m) " + ", ".join(

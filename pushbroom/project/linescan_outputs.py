@@ -27,17 +27,19 @@ from .csv_format import csv_text
 from .outputs import (
     EO_HEADER,
     block_report,
-    blunders_text,
     camera_toml_table,
     excluded_points_text,
     frame_images_csv,
     ground_differences_text,
     image_point_w,
+    interior_text,
     points_csv,
     self_calibration_text,
     summary_text,
     toml_number,
 )
+from .statistics_report import snooping_text, statistics_text, value_with_sigma
+from .html_report import report_html
 from .gnss_imu_outputs import gnss_imu_files, gnss_imu_text
 from .satellite_outputs import satellite_files, satellite_text, with_satellite_rows
 from .toml_file import toml_text
@@ -160,29 +162,35 @@ def report_text(result, report) -> str:
     out.write(summary_text(result.summary, report))
     out.write(excluded_points_text(result))
     out.write(ground_differences_text(report))
+    out.write(statistics_text(report))
     out.write(satellite_text(result))
     out.write(gnss_imu_text(result))
+    out.write(interior_text(result))
     if result.boresight_rad is not None:
         out.write("\n  Boresight misalignment (deg, omega phi kappa)\n")
+        free = b.problem.parameter_sets["boresight"].free
         for i, sensor_id in enumerate(b.sensor_ids):
             a = np.degrees(result.boresight_rad[i])
             sg = np.degrees(result.boresight_sigma_rad[i])
-            out.write(f"  {sensor_id}: " + "  ".join(f"{x:+.5f} +- {y:.5f}" for x, y in zip(a, sg)) + "\n")
+            out.write(f"  {sensor_id}: " + "  ".join(value_with_sigma(x, y, f, "+.5f")
+                                                    for x, y, f in zip(a, sg, free[i])) + "\n")
     for analysis in result.self_calibration:
         focal, focal_sigma = result.focal_length[analysis["sensor"]]
         out.write(f"\n  Sensor {analysis['sensor']}: adjusted focal length {focal:.5f} +- {focal_sigma:.5f} mm "
                   "(focal_length below: the correction of the given one)")
         out.write(self_calibration_text(analysis))
-    out.write(blunders_text(report))
+    out.write(snooping_text(report))
     return out.getvalue()
 
 
 def linescan_result_files(result) -> dict:
     """Every output file of docs/project-format.md, by name, as text."""
     report = linescan_report_dict(result)
+    text = report_text(result, report)
     return {
         "report.json": json.dumps(report, indent=2) + "\n",
-        "report.txt": report_text(result, report),
+        "report.txt": text,
+        "report.html": report_html(result, report, text, result.bundle.block.name),
         "images.csv": frame_images_csv(result.bundle.block.frame, result),
         "trajectory.csv": trajectory_csv(result),
         "points.csv": points_csv(result),

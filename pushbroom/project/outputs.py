@@ -18,7 +18,9 @@ from frame.bundle import BundleResult
 
 from ..geodesy.block_frame import coordinate_format, eo_to_user, points_to_user
 from .csv_format import csv_text
+from .html_report import report_html
 from .gnss_imu_outputs import gnss_imu_files, gnss_imu_report, gnss_imu_text
+from .statistics_report import snooping_text, statistics_json, statistics_text, value_with_sigma
 from .satellite_outputs import satellite_counts, satellite_files, satellite_report, satellite_text, with_satellite_rows
 from .toml_file import toml_text
 
@@ -87,6 +89,7 @@ def block_report(result, *, images: int, image_observations: int, blunders: list
         **({"excluded_points": excluded} if excluded else {}),
         **satellite_report(result),
         **gnss_imu_report(result),
+        **statistics_json(result),
     }
 
 
@@ -330,14 +333,6 @@ def ground_differences_text(report: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def blunders_text(report: dict) -> str:
-    """The observations data snooping removed, with their w-test statistics."""
-    blunders = report["blunders"]
-    lines = ["", f"  Blunders: {len(blunders)}"]
-    lines += [f"    point {item['point']} in image {item['image']}: w = {text_number(item['w'])}" for item in blunders]
-    return "\n".join(lines) + "\n"
-
-
 def report_text(result: BundleResult, report: dict) -> str:
     """The report for a person: summary, and the ISPRS 1980 tables of RMSE and AVMR."""
     out = io.StringIO()
@@ -346,14 +341,10 @@ def report_text(result: BundleResult, report: dict) -> str:
     out.write(summary_text(result.summary, report))
     out.write(excluded_points_text(result))
     out.write(ground_differences_text(report))
+    out.write(statistics_text(report))
     out.write(satellite_text(result))
     out.write(gnss_imu_text(result))
-    if b.camera_ids:
-        out.write("\n  Interior orientation (mm)\n")
-    for i, camera_id in enumerate(b.camera_ids):
-        f, x0, y0 = result.interior[i]
-        sf, sx0, sy0 = result.interior_sigma[i]
-        out.write(f"  {camera_id}: f = {f:.5f} +- {sf:.5f}, x0 = {x0:.5f} +- {sx0:.5f}, y0 = {y0:.5f} +- {sy0:.5f}\n")
+    out.write(interior_text(result))
     for analysis in result.self_calibration:
         out.write(self_calibration_text(analysis))
     for camera_id, names in b.known_corrections.items():
@@ -364,8 +355,23 @@ def report_text(result: BundleResult, report: dict) -> str:
         out.write(f"\n  Earth curvature / refraction not applied to camera(s) {', '.join(asked)}: the computation "
                   f"frame is Cartesian (crs = {b.block.crs!r}); they apply only to a map projection computed as if "
                   f"Cartesian ([adjustment] object_space = \"map_projection\")\n")
-    out.write(blunders_text(report))
+    out.write(snooping_text(report))
     return out.getvalue()
+
+
+def interior_text(result) -> str:
+    """The interior orientation of the frame cameras (mm) with posterior sigmas; "fixed" where not estimated."""
+    b = result.bundle
+    camera_ids = getattr(b, "camera_ids", None) or (b.frame_obs["camera_ids"] if getattr(b, "frame_obs", None) else [])
+    if not camera_ids or result.interior is None:
+        return ""
+    interior = b.problem.parameter_sets["interior"]
+    lines = ["", "  Interior orientation (mm)"]
+    for i, camera_id in enumerate(camera_ids):
+        cells = [f"{name} = {value_with_sigma(v, s, f)}" for name, v, s, f in
+                 zip(("f", "x0", "y0"), result.interior[i], result.interior_sigma[i], interior.free[i])]
+        lines.append(f"  {camera_id}: " + ", ".join(cells))
+    return "\n".join(lines) + "\n"
 
 
 def self_calibration_text(analysis: dict) -> str:
@@ -398,9 +404,11 @@ def self_calibration_text(analysis: dict) -> str:
 def result_files(result: BundleResult) -> dict:
     """Every output file of docs/project-format.md, by name, as text."""
     report = report_dict(result)
+    text = report_text(result, report)
     return {
         "report.json": json.dumps(report, indent=2) + "\n",
-        "report.txt": report_text(result, report),
+        "report.txt": text,
+        "report.html": report_html(result, report, text, result.bundle.block.name),
         "images.csv": frame_images_csv(result.bundle.block, result),
         # No pushbroom strips in a frame block: the trajectory table has its header only.
         "trajectory.csv": "strip,time," + ",".join(EO_HEADER) + "\n",

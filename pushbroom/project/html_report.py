@@ -1,0 +1,428 @@
+"""``report.html``: the report of any block as one self-contained page (docs/project-format.md).
+
+The page holds the summary and the tables of report.json's statistics (:mod:`.statistics_report`:
+sigma0 and its global test, the observation groups, the control and check listings, the largest
+w-tests, data snooping), the figures, and report.txt in full.  It is self-contained: CSS inline,
+figures as base64 PNG ``data:`` URIs, no script and no external reference, so it opens from a
+disk or a mail attachment alike.
+
+Figures (:mod:`.report_figures`, matplotlib, the ``plots`` extra; without it the page says that
+it has none): the image residuals of the block in plan (a mosaic: every residual at its ground
+point) and per image (every image for small blocks, the worst by RMS for large ones), the
+posterior precision of the points (planimetry and height), the control and check differences as
+vectors and coloured heights, the estimated trajectory corrections of line-scanner strips over
+time with their sigma bands, and the variance components of the observation groups.  A large
+block is subsampled to :data:`.report_figures.MAX_VECTORS` vectors per figure; the captions say
+how many are drawn.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+
+import numpy as np
+
+from . import report_figures as figures
+from .statistics_report import AXES
+
+__all__ = ["report_html", "image_observations", "ALL_PANELS_UP_TO", "WORST_PANELS"]
+
+#: Blocks with at most this many images get one residual panel per image; larger ones the worst ...
+ALL_PANELS_UP_TO = 9
+#: ... this many images by RMS residual, beside the mosaic.
+WORST_PANELS = 6
+#: Rows of a control or check listing shown on the page (all of them are in report.json).
+MAX_LISTED_POINTS = 200
+
+_CSS = """
+body { font-family: system-ui, -apple-system, "Segoe UI", Helvetica, Arial, sans-serif; margin: 1.5em auto;
+       max-width: 1100px; padding: 0 1em; color: #222; line-height: 1.35; }
+h1 { font-size: 1.45em; margin-bottom: 0.2em; } h2 { font-size: 1.15em; margin-top: 1.6em;
+     border-bottom: 1px solid #ccc; padding-bottom: 0.15em; }
+table { border-collapse: collapse; margin: 0.5em 0 1em 0; font-size: 0.86em; }
+th, td { padding: 0.18em 0.6em; border-bottom: 1px solid #e4e4e4; text-align: right; }
+th { background: #f2f2f2; } td.t, th.t { text-align: left; }
+.note { color: #555; font-size: 0.88em; } .bad { color: #b00; font-weight: 600; } .ok { color: #060; }
+figure { margin: 1em 0; } figcaption { font-size: 0.86em; color: #444; max-width: 60em; }
+img { max-width: 100%; height: auto; border: 1px solid #ddd; }
+pre { font-size: 0.78em; background: #fafafa; border: 1px solid #e4e4e4; padding: 0.6em; overflow-x: auto; }
+.definition { font-family: ui-monospace, Menlo, Consolas, monospace; font-size: 0.9em; }
+"""
+
+
+def _e(value) -> str:
+    return html.escape(str(value), quote=True)
+
+
+def _num(value, spec: str = ".4f") -> str:
+    if value is None:
+        return "n/a"
+    value = float(value)
+    return format(value, spec) if np.isfinite(value) else "n/a"
+
+
+def _table(header: list, rows: list, text_columns: int = 1) -> str:
+    cells = "".join(f'<th class="t">{_e(h)}</th>' if k < text_columns else f"<th>{_e(h)}</th>"
+                    for k, h in enumerate(header))
+    body = []
+    for row in rows:
+        body.append("<tr>" + "".join(f'<td class="t">{_e(c)}</td>' if k < text_columns else f"<td>{_e(c)}</td>"
+                                     for k, c in enumerate(row)) + "</tr>")
+    return f"<table><thead><tr>{cells}</tr></thead><tbody>{''.join(body)}</tbody></table>\n"
+
+
+def _img(png: bytes, alt: str, caption: str) -> str:
+    data = base64.b64encode(png).decode("ascii")
+    return (f'<figure><img src="data:image/png;base64,{data}" alt="{_e(alt)}">'
+            f"<figcaption>{_e(caption)}</figcaption></figure>\n")
+
+
+def image_observations(result) -> dict:
+    """Every image observation of a block result, of frame, line and satellite images alike.
+
+    Returns dict of arrays: ``image``, ``point`` (str), ``col``, ``row`` (px, measured),
+    ``v`` (n, 2) px (v_col, v_row = adjusted - measured), ``active`` (bool); and ``size``:
+    {image id: (width, height) px} of the images whose size is known (frame cameras).
+    """
+    b = result.bundle
+    block = b.block
+    parts = []
+    size = {}
+    frame_block = block.frame if hasattr(block, "strips") else block
+    names = [g.name for g in b.problem.residual_groups]
+    if hasattr(block, "strips"):
+        group = b.problem.group("linescan_image_points")
+        parts.append((group.labels["image"], group.labels["point"], block.observations.col_row[b.line_obs["kept"]],
+                      result.residuals_px, result.observation_active))
+        if result.frame_residuals_px is not None:
+            group = b.problem.group("image_points")
+            parts.append((group.labels["image"], group.labels["point"],
+                          frame_block.observations.col_row[b.frame_obs["kept"]], result.frame_residuals_px,
+                          group.active))
+    elif "image_points" in names:
+        group = b.problem.group("image_points")
+        parts.append((group.labels["image"], group.labels["point"], block.observations.col_row[b.kept_observations],
+                      result.residuals_px, result.observation_active))
+    if frame_block is not None and len(frame_block.images):
+        for image, camera in zip(frame_block.images.ids, frame_block.images.camera_ids):
+            spec = frame_block.cameras[camera]
+            size[str(image)] = (int(spec.width), int(spec.height))
+    satellite = getattr(result, "components", {}).get("satellite")
+    if satellite is not None:
+        parts.append((satellite.image_ids, satellite.point_ids,
+                      block.satellite.observations.col_row[satellite.observation_index], satellite.residuals_px,
+                      satellite.active))
+    if not parts:
+        return {"image": np.zeros(0, str), "point": np.zeros(0, str), "col": np.zeros(0), "row": np.zeros(0),
+                "v": np.zeros((0, 2)), "active": np.zeros(0, bool), "size": size}
+    col_row = np.vstack([np.asarray(p[2], dtype=float).reshape(-1, 2) for p in parts])
+    return {"image": np.concatenate([np.asarray(p[0], dtype=str) for p in parts]),
+            "point": np.concatenate([np.asarray(p[1], dtype=str) for p in parts]),
+            "col": col_row[:, 0], "row": col_row[:, 1],
+            "v": np.vstack([np.asarray(p[3], dtype=float).reshape(-1, 2) for p in parts]),
+            "active": np.concatenate([np.asarray(p[4], dtype=bool) for p in parts]), "size": size}
+
+
+def _centres(result):
+    """Perspective centres in plan (frame images) and the strips' trajectories, or None."""
+    parts = []
+    if getattr(result, "eo_position", None) is not None and len(result.eo_position):
+        parts.append(result.eo_position[:, :2])
+    for traj in getattr(result, "trajectories", None) or []:
+        pick = figures.subsample(len(traj["position"]), 200)
+        parts.append(traj["position"][pick, :2])
+    return np.vstack(parts) if parts else None
+
+
+def _tile_half_size(centre: np.ndarray, size: np.ndarray) -> np.ndarray:
+    """Half width and height (m) of the mosaic's tiles: 0.45 of the typical spacing of the projection
+    centres along X and along Y (their nearest neighbours in that direction), so neighbours do not overlap."""
+    aspect = float(np.median(size[:, 0] / size[:, 1])) if len(size) else 1.0
+    if len(centre) < 2:
+        return np.array([0.5 * aspect, 0.5]) * 100.0
+    from scipy.spatial import cKDTree
+
+    k = min(len(centre), 9)
+    _, near = cKDTree(centre).query(centre, k=k)
+    d = centre[near[:, 1:]] - centre[:, None, :]
+    spacing = []
+    for axis in (0, 1):
+        along = np.abs(d[..., axis]) > 2 * np.abs(d[..., 1 - axis])
+        gap = np.where(along, np.abs(d[..., axis]), np.inf).min(axis=1)
+        gap = gap[np.isfinite(gap)]
+        spacing.append(float(np.median(gap)) if len(gap) else np.nan)
+    if not np.isfinite(spacing[0]) and not np.isfinite(spacing[1]):
+        spacing = [float(np.median(np.hypot(d[:, 0, 0], d[:, 0, 1])))] * 2
+    elif not np.isfinite(spacing[0]):
+        spacing[0] = spacing[1] * aspect
+    elif not np.isfinite(spacing[1]):
+        spacing[1] = spacing[0] / aspect
+    return 0.45 * np.array(spacing)
+
+
+def _frame_tiles(result, obs, rows):
+    """The tiles of :func:`.report_figures.residual_mosaic_png` for frame images (None when the
+    observations ``rows`` are not all of frame images with a projection centre)."""
+    block = result.bundle.block
+    frame_block = block.frame if hasattr(block, "strips") else block
+    position = getattr(result, "eo_position", None)
+    if frame_block is None or position is None or len(position) == 0:
+        return None
+    ids = np.asarray(frame_block.images.ids, dtype=str)
+    order = np.argsort(ids)
+    at = np.clip(np.searchsorted(ids[order], obs["image"][rows]), 0, len(ids) - 1)
+    tile = order[at]
+    if not np.all(ids[tile] == obs["image"][rows]):
+        return None
+    size = np.array([obs["size"][i] for i in ids], dtype=float)
+    centre = np.asarray(position[:, :2], dtype=float)
+    half = np.tile(_tile_half_size(centre, size), (len(centre), 1))
+    return {"centre": centre, "half": half, "size": size, "image": tile,
+            "col_row": np.stack([obs["col"][rows], obs["row"][rows]], axis=1)}
+
+
+def _residual_figures(result, obs) -> str:
+    ok = obs["active"] & np.all(np.isfinite(obs["v"]), axis=1)
+    n = int(ok.sum())
+    if n == 0:
+        return "<p class=\"note\">No image observations.</p>\n"
+    okr = np.flatnonzero(ok)
+    tiles = _frame_tiles(result, obs, okr)
+    if tiles is not None:
+        pick = figures.subsample(len(okr), 2 * figures.MAX_VECTORS)
+        tiles = {**tiles, "image": tiles["image"][pick], "col_row": tiles["col_row"][pick]}
+        png = figures.residual_mosaic_png(None, obs["v"][okr[pick]], None, len(pick), len(okr), tiles)
+        caption = ("The block in plan (computation frame, m): each frame image as a tile at its projection centre, "
+                   "in its own axes (col to the right, row down; the tiles are shrunk so that neighbours do not "
+                   "overlap), with its image residuals (px, drawn with -v_row upwards) at their measured position. "
+                   "Systematic patterns (a rotation, a scale, one strip apart) show as aligned vectors. "
+                   f"{len(pick):,} of {len(okr):,} residuals drawn"
+                   + (" (an even random subsample)." if len(pick) < len(okr) else "."))
+    else:
+        point_ids = np.asarray(result.bundle.point_ids, dtype=str)
+        order = np.argsort(point_ids)
+        row = order[np.clip(np.searchsorted(point_ids[order], obs["point"]), 0, len(order) - 1)]
+        xyz = result.points_xyz[row]
+        placed = ok & (point_ids[row] == obs["point"]) & np.all(np.isfinite(xyz), axis=1)
+        sel = np.flatnonzero(placed)
+        pick = sel[figures.subsample(len(sel))]
+        png = figures.residual_mosaic_png(xyz[pick, :2], obs["v"][pick], _centres(result), len(pick), len(sel))
+        caption = ("The block in plan (computation frame, m): each image residual (px; v_col to the right, v_row "
+                   "drawn upwards as -v_row, since rows run down the image) at the adjusted position of its point, "
+                   "with the projection centres or trajectories. Systematic patterns show as aligned vectors. "
+                   f"{len(pick):,} of {len(sel):,} residuals drawn"
+                   + (" (an even random subsample)." if len(pick) < len(sel) else "."))
+    out = [_img(png, "image residuals of the block in plan", caption)]
+    images, code = np.unique(obs["image"][ok], return_inverse=True)
+    v = obs["v"][ok]
+    count = np.bincount(code, minlength=len(images))
+    rms = np.sqrt(np.bincount(code, weights=np.sum(v**2, axis=1), minlength=len(images)) / np.maximum(2 * count, 1))
+    if len(images) <= ALL_PANELS_UP_TO:
+        chosen, what = np.arange(len(images)), "every image"
+    else:
+        chosen = np.argsort(-rms, kind="stable")[:WORST_PANELS]
+        what = f"the {WORST_PANELS} of {len(images):,} images with the largest RMS residual"
+    ok_rows = np.flatnonzero(ok)
+    panels = []
+    for k in chosen:
+        rows = ok_rows[code == k]
+        rows = rows[figures.subsample(len(rows), 1500)]
+        image = str(images[k])
+        panels.append({"title": f"{image}\nRMS {rms[k]:.2f} px, {count[k]} points", "col": obs["col"][rows],
+                       "row": obs["row"][rows], "v": obs["v"][rows], "size": obs["size"].get(image)})
+    out.append(_img(figures.image_panels_png(panels), "image residual vectors per image",
+                    f"Residual vectors in the image (px; col to the right, row down), {what}; the key arrow gives "
+                    "the scale of each panel. Frame images show their full format; line and satellite images the "
+                    "extent of their measured points."))
+    return "".join(out)
+
+
+def _precision_figure(result) -> str:
+    sigma = np.asarray(result.points_sigma, dtype=float)
+    xyz = np.asarray(result.points_xyz, dtype=float)
+    roles = np.asarray(result.bundle.point_role, dtype=str)
+    ok = np.all(np.isfinite(xyz), axis=1) & np.all(np.isfinite(sigma), axis=1)
+    if not ok.any():
+        return "<p class=\"note\">No posterior sigmas (covariances were not computed).</p>\n"
+    sel = np.flatnonzero(ok)
+    keep = sel[figures.subsample(len(sel), 20000)]
+    # control and check points are always drawn
+    keep = np.union1d(keep, sel[roles[sel] != "tie"])
+    png = figures.precision_map_png(xyz[keep, :2], np.hypot(sigma[keep, 0], sigma[keep, 1]), sigma[keep, 2],
+                                    roles[keep], len(keep), len(sel))
+    return _img(png, "posterior precision of the points",
+                "Posterior standard deviations of the adjusted points (s0² Q, m): planimetric sqrt(sX² + sY²) left, "
+                "height sZ right; red triangles control points, blue squares check points. Fixed coordinates have "
+                "sigma 0.")
+
+
+def _ground_figure(result) -> str:
+    listings = []
+    for listing in (result.control_points, result.check_points):
+        if listing is not None and len(listing):
+            listings.append({"role": listing.role, "xy": listing.given[:, :2], "d": listing.difference})
+    if not listings:
+        return ""
+    return _img(figures.ground_residuals_png(listings), "control and check point differences",
+                "Adjusted - given coordinates at the control points (red) and adjusted - withheld at the check "
+                "points (blue), in plan: dX, dY as vectors (the key arrow gives the scale), dZ as colours.")
+
+
+def _trajectory_figure(result) -> str:
+    trajectories = getattr(result, "trajectories", None)
+    if not trajectories:
+        return ""
+    strips = []
+    given = {s.id: s for s in result.bundle.block.strips}
+    for traj in trajectories[:8]:
+        strip = given[traj["strip"]]
+        d = np.empty((len(traj["times"]), 6))
+        d[:, :3] = traj["position"] - strip.positions_m
+        da = traj["opk_rad"] - strip.opk_rad
+        d[:, 3:] = np.degrees(np.arctan2(np.sin(da), np.cos(da)))
+        sigma = np.asarray(traj["sigma"], dtype=float).copy()
+        sigma[:, 3:] = np.degrees(sigma[:, 3:])
+        pick = figures.subsample(len(d), 2000)
+        strips.append({"strip": traj["strip"], "t": np.asarray(traj["times"])[pick], "d": d[pick],
+                       "sigma": sigma[pick]})
+    more = len(trajectories) - len(strips)
+    return _img(figures.trajectory_corrections_png(strips), "trajectory corrections over time",
+                "The estimated correction of each strip's trajectory: adjusted minus given GNSS/IMU samples, "
+                "positions (m) and attitudes omega, phi, kappa (deg), over the strip's time; the bands are +- 1 "
+                "posterior sigma of the adjusted trajectory." + (f" {more} more strips in trajectory.csv." if more else ""))
+
+
+def _variance_figure(report) -> str:
+    groups = report.get("groups") or []
+    if not groups:
+        return ""
+    labels = [g["label"] for g in groups]
+    components = np.array([np.nan if g["variance_component"] is None else g["variance_component"] for g in groups])
+    factors = None
+    if report.get("variance_components") is not None:
+        factors = np.array([g.get("variance_factor") or 1.0 for g in groups])
+    return _img(figures.variance_components_png(labels, components, factors), "variance components",
+                "Variance component s² = v'Pv_k / r_k of every observation group at the final weights (1: the "
+                "group's residuals fit its given sigmas; 4: its sigmas are about twice too small)"
+                + ("; orange: the factor variance component estimation applied to the given variances." if
+                   factors is not None else "."))
+
+
+def _statistics_tables(report: dict) -> str:
+    out = []
+    definition = report.get("sigma0_definition")
+    if definition is not None:
+        test = definition["global_test"]
+        verdict = ("" if test["passed"] is None else
+                   '<span class="ok">passed</span>' if test["passed"] else '<span class="bad">failed</span>')
+        out.append(f'<p class="definition">{_e(definition["text"].split("; global test")[0])}</p>')
+        if test["passed"] is not None:
+            out.append(f"<p>Global test: v'Pv / sigma0² = {_num(test['statistic'], '.1f')} against chi²({test['redundancy']}),"
+                       f" accepted within [{_num(test['lower'], '.1f')}, {_num(test['upper'], '.1f')}] at "
+                       f"{100 * test['alpha']:g} % (p = {_num(test['p_value'], '.3f')}): {verdict}.</p>")
+    groups = report.get("groups") or []
+    if groups:
+        estimated = report.get("variance_components") is not None
+        out.append("<h2>Observation groups</h2>")
+        header = ["group", "n", "redundancy r", "r / n", "RMS v/sigma", "variance component s²"]
+        if estimated:
+            header.append("estimated factor")
+        rows = []
+        for g in groups:
+            row = [g["label"], g["count"], _num(g["redundancy"], ".1f"), _num(g["redundancy_share"], ".3f"),
+                   _num(g["rms_normalized"], ".3f"), _num(g["variance_component"], ".3f")]
+            if estimated:
+                row.append(_num(g.get("variance_factor"), ".3f"))
+            rows.append(row)
+        out.append(_table(header, rows))
+    for key, title, note in (
+            ("control_points", "Control points", "adjusted - given (m), the point's posterior sigma (m), and Baarda's "
+                                                 "w of each coordinate observation"),
+            ("check_points", "Check points", "adjusted - withheld (m) and the point's posterior sigma (m)")):
+        rows = report.get(key) or []
+        if not rows:
+            continue
+        out.append(f"<h2>{title}</h2><p class=\"note\">{_e(note)}; \"fixed\" for a coordinate held fixed.</p>")
+        control = key == "control_points" and "w" in rows[0]
+        header = ["point", "dX", "dY", "dZ", "sigma X", "sigma Y", "sigma Z"] + (["w X", "w Y", "w Z"] if control else [])
+        body = []
+        for row in rows[:MAX_LISTED_POINTS]:
+            cells = [row["point"]] + [_num(row["difference_m"][a]) for a in AXES]
+            cells += ["fixed" if a in row["fixed"] else _num(row["sigma_m"][a]) for a in AXES]
+            if control:
+                cells += ["" if row["w"][a] is None else _num(row["w"][a], ".2f") for a in AXES]
+            body.append(cells)
+        out.append(_table(header, body))
+        if len(rows) > MAX_LISTED_POINTS:
+            out.append(f"<p class=\"note\">{MAX_LISTED_POINTS} of {len(rows)} listed; all in report.json "
+                       f"({key}).</p>")
+    largest = report.get("largest_w") or []
+    if largest:
+        out.append("<h2>Largest w-tests per group</h2><p class=\"note\">|w| &gt; 3.29 flags a blunder (alpha0 = 0.1 %);"
+                   " MDB: the minimal detectable blunder (delta0 = 4.13, power 80 %); r: the redundancy number; image "
+                   "coordinates of frame and line images in micrometres of the focal plane.</p>")
+        for group in largest:
+            out.append(f"<h3 style=\"font-size:1em\">{_e(group['group'])} ({group['tested']:,} tested components)</h3>")
+            rows = [[" ".join(item["observation"].values()), item["component"], _num(item["residual"], ".4g"),
+                     _num(item["w"], ".2f"), _num(item["redundancy_number"], ".3f"), _num(item["mdb"], ".4g"),
+                     item["unit"]] for item in group["largest"]]
+            out.append(_table(["observation", "component", "v", "w", "r", "MDB", "unit"], rows, 2) if rows else
+                       "<p class=\"note\">none tested (no redundancy)</p>")
+    snooping = report.get("data_snooping")
+    if snooping is not None:
+        out.append("<h2>Data snooping</h2>")
+        if snooping["run"]:
+            out.append(f"<p>Run with the critical value {snooping['critical_value']:g}: "
+                       f"{len(report['blunders'])} observation(s) removed.</p>")
+        else:
+            out.append("<p>Not run ([adjustment] snooping = false).</p>")
+        if report["blunders"]:
+            out.append(_table(["point", "image", "w"], [[b["point"], b["image"], _num(b["w"], ".2f")]
+                                                        for b in report["blunders"]], 2))
+    return "\n".join(out)
+
+
+def _summary(report: dict) -> str:
+    c = report["counts"]
+    rows = [["converged", f"{report['converged']} after {report['iterations']} iterations, {report['seconds']} s"],
+            ["sigma0 a posteriori", _num(report["sigma0"])], ["redundancy", report["redundancy"]],
+            ["images", c["images"]], ["points", c["points"]], ["image observations", c["image_observations"]],
+            ["control / check points", f"{c['control_points']} / {c['check_points']}"],
+            ["image residuals", f"RMSE {_num(report['image_residuals']['rmse_px'])} px, max "
+                                f"{_num(report['image_residuals']['max_px'])} px"]]
+    out = [_table(["", ""], rows, 2)]
+    table = []
+    for name in ("control", "check"):
+        t = report[name]
+        if t is not None:
+            table.append([name] + [_num(t["rmse"][a]) for a in AXES] + [_num(t["max_abs"][a]) for a in AXES])
+    if table:
+        out.append("<h2>Differences at ground points (m)</h2>")
+        out.append(_table(["", "RMSE X", "RMSE Y", "RMSE Z", "max |d| X", "max |d| Y", "max |d| Z"], table))
+    return "".join(out)
+
+
+def report_html(result, report: dict, text: str, title: str) -> str:
+    """The page (module docstring) of a block ``result`` with its report.json dict and report.txt text."""
+    parts = [f"<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+             f"<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">"
+             f"<title>{_e(title)}</title><style>{_CSS}</style></head><body>",
+             f"<h1>Block adjustment: {_e(title)}</h1>", _summary(report), _statistics_tables(report)]
+    if figures.figures_available():
+        obs = image_observations(result)
+        parts += ["<h2>Image residuals</h2>", _residual_figures(result, obs), "<h2>Precision of the points</h2>",
+                  _precision_figure(result)]
+        ground = _ground_figure(result)
+        if ground:
+            parts += ["<h2>Control and check points</h2>", ground]
+        trajectory = _trajectory_figure(result)
+        if trajectory:
+            parts += ["<h2>Trajectory corrections</h2>", trajectory]
+        parts += ["<h2>Variance components</h2>", _variance_figure(report)]
+    else:
+        parts.append("<h2>Figures</h2><p class=\"bad\">No figures: matplotlib is not installed (install the "
+                     "<code>plots</code> extra: <code>pip install 'pushbroom-orientation[plots]'</code>).</p>")
+    parts.append(f"<h2>report.txt</h2><details><summary>The full text report</summary><pre>{_e(text)}</pre></details>")
+    parts.append("</body></html>\n")
+    return "\n".join(parts)
