@@ -166,9 +166,10 @@ def precision_map_png(xy: np.ndarray, sigma_xy: np.ndarray, sigma_z: np.ndarray,
     for k, (values, label) in enumerate(((sigma_xy, "sigma XY = sqrt(sX² + sY²) (m)"), (sigma_z, "sigma Z (m)"))):
         axes = figure.add_subplot(1, 2, k + 1)
         finite = np.isfinite(values)
-        hi = float(np.nanpercentile(values[finite], 99)) if finite.any() else 1.0
-        points = axes.scatter(xy[finite, 0], xy[finite, 1], c=values[finite], s=6, cmap="viridis", vmin=0.0,
-                              vmax=hi if hi > 0 else None, linewidths=0)
+        lo, hi = (np.nanpercentile(values[finite], [1, 99]) if finite.any() else (0.0, 1.0))
+        size = float(np.clip(4000.0 / max(int(finite.sum()), 1), 3.0, 30.0))
+        points = axes.scatter(xy[finite, 0], xy[finite, 1], c=values[finite], s=size, cmap="viridis",
+                              vmin=float(lo), vmax=float(hi) if hi > lo else None, linewidths=0)
         for role, marker in (("control", "^"), ("check", "s")):
             sel = roles == role
             if sel.any():
@@ -184,8 +185,8 @@ def precision_map_png(xy: np.ndarray, sigma_xy: np.ndarray, sigma_z: np.ndarray,
         axes.set_title(("Planimetric" if k == 0 else "Height") + " precision", fontsize=10, loc="left")
         if k == 0 and (roles != "tie").any():
             axes.legend(loc="lower right", fontsize=7)
-    figure.suptitle(f"Posterior sigmas of the points ({drawn:,} of {total:,} drawn; colour scale up to the 99th "
-                    "percentile)", fontsize=9)
+    figure.suptitle(f"Posterior sigmas of the points ({drawn:,} of {total:,} drawn; colour scale from the 1st to the "
+                    "99th percentile)", fontsize=9)
     return _png(figure)
 
 
@@ -252,9 +253,9 @@ def trajectory_corrections_png(strips: list) -> bytes:
             axes.set_ylabel("m" if part == 0 else "deg", fontsize=8)
             axes.set_xlabel(f"time since {strip['t'][0]:.2f} s (s)", fontsize=8)
             axes.tick_params(labelsize=7)
-            axes.set_title(f"strip {strip['strip']}: {'position' if part == 0 else 'attitude'} correction "
-                           "(band: +- 1 sigma)", fontsize=9, loc="left")
-            axes.legend(fontsize=7, ncols=3, loc="upper right")
+            axes.set_title(f"strip {strip['strip']}: {'position' if part == 0 else 'attitude'}", fontsize=9, loc="left")
+            axes.legend(fontsize=7, ncols=3, loc="lower right", bbox_to_anchor=(1.0, 1.0), frameon=False,
+                        borderaxespad=0.1)
     return _png(figure)
 
 
