@@ -120,7 +120,7 @@ def residual_mosaic_png(ground_xy: np.ndarray, v_px: np.ndarray, centres_xy: np.
             key_position=(0.72, 1.02), width=0.0016)
     axes.set_xlabel("X (m)")
     axes.set_ylabel("Y (m)")
-    axes.set_aspect("equal", adjustable="datalim")
+    axes.set_aspect("equal", adjustable="box" if tiles is not None else "datalim")
     axes.ticklabel_format(useOffset=False, style="plain")
     axes.set_title(title, fontsize=9, loc="left", pad=18)
     return _png(figure)
