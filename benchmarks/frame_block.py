@@ -33,7 +33,8 @@ The stages are timed by wrapping the functions the command calls, in that proces
 (``solve_components``: Levenberg-Marquardt, data snooping when asked), ``covariances``
 (``cofactors``: the cofactor blocks of the sparse factor, when the block gets them),
 ``statistics`` (the rest of the adjustment: sigmas, redundancy numbers, residuals, tables),
-``format`` (``result_files``: every output as text) and ``write`` (``write_files_atomically``).
+``format`` (``result_files``: every output as text, report.html aside), ``report_html``
+(``report_html``: the page with its figures) and ``write`` (``write_files_atomically``).
 A stage whose function the adjustment does not call is reported as null.  Each stage also gets
 its process CPU time (``stages_cpu_s``: all threads; on a shared machine the less noisy figure
 of a single-threaded stage).  The row also counts
@@ -80,6 +81,7 @@ END_TO_END_STAGES = (
     ("covariances", "frame.bundle", "cofactors"),
     ("adjust", "pushbroom.block_adjustment", "adjust_project_block"),
     ("format", "pushbroom.project.outputs", "result_files"),
+    ("report_html", "pushbroom.project.outputs", "report_html"),
     ("write", "pushbroom.project", "write_files_atomically"),
 )
 
@@ -256,6 +258,8 @@ def step_end_to_end(folder: str) -> dict:
         stages = {stage: times.get(stage) for stage, _, _ in END_TO_END_STAGES if stage != "adjust"}
         if "adjust" in times:
             stages["statistics"] = times["adjust"] - sum(times.get(s, 0.0) for s in ("build", "solve", "covariances"))
+        if stages.get("format") is not None and stages.get("report_html") is not None:
+            stages["format"] -= stages["report_html"]  # result_files calls report_html: format is the rest
         return stages
 
     stages = split(seconds)
