@@ -26,12 +26,14 @@ import numpy as np
 from . import report_figures as figures
 from .statistics_report import AXES
 
-__all__ = ["report_html", "image_observations", "ALL_PANELS_UP_TO", "WORST_PANELS"]
+__all__ = ["report_html", "image_observations", "ALL_PANELS_UP_TO", "WORST_PANELS", "MAX_LISTED_POINTS"]
 
 #: Blocks with at most this many images get one residual panel per image; larger ones the worst ...
 ALL_PANELS_UP_TO = 9
 #: ... this many images by RMS residual, beside the mosaic.
 WORST_PANELS = 6
+#: The mosaic draws residual vectors in its tiles only when each tile gets about this many.
+MOSAIC_VECTORS_PER_TILE = 20
 #: Rows of a control or check listing shown on the page (all of them are in report.json).
 MAX_LISTED_POINTS = 200
 
@@ -78,50 +80,74 @@ def _img(png: bytes, alt: str, caption: str) -> str:
             f"<figcaption>{_e(caption)}</figcaption></figure>\n")
 
 
+def _point_rows(result, point_ids) -> np.ndarray:
+    """Rows of ``result.points_xyz`` of the points ``point_ids`` (-1 for a point not in the adjustment)."""
+    ids = np.asarray(result.bundle.point_ids, dtype=str)
+    order = np.argsort(ids)
+    wanted = np.asarray(point_ids, dtype=str)
+    at = np.clip(np.searchsorted(ids[order], wanted), 0, max(len(ids) - 1, 0))
+    rows = order[at] if len(ids) else np.zeros(len(wanted), dtype=np.int64)
+    return np.where(ids[rows] == wanted, rows, -1) if len(ids) else rows - 1
+
+
 def image_observations(result) -> dict:
     """Every image observation of a block result, of frame, line and satellite images alike.
 
-    Returns dict of arrays: ``image``, ``point`` (str), ``col``, ``row`` (px, measured),
-    ``v`` (n, 2) px (v_col, v_row = adjusted - measured), ``active`` (bool); and ``size``:
-    {image id: (width, height) px} of the images whose size is known (frame cameras).
+    Returns dict: per observation ``code`` (its image, an index into ``names``), ``point_row``
+    (its point's row of ``result.points_xyz``, -1 for none), ``col``, ``row`` (px, measured),
+    ``v`` (n, 2) px (v_col, v_row = adjusted - measured), ``active`` (bool); per image ``names``
+    (ids), ``size`` (k, 2) px (nan where unknown: line and satellite images) and ``eo_row`` (its
+    row of ``result.eo_position`` for frame images, -1 for the others).
     """
     b = result.bundle
     block = b.block
-    parts = []
-    size = {}
-    frame_block = block.frame if hasattr(block, "strips") else block
-    names = [g.name for g in b.problem.residual_groups]
-    if hasattr(block, "strips"):
-        group = b.problem.group("linescan_image_points")
-        parts.append((group.labels["image"], group.labels["point"], block.observations.col_row[b.line_obs["kept"]],
+    linescan = hasattr(block, "strips")
+    frame_block = block.frame if linescan else block
+    residual_groups = [g.name for g in b.problem.residual_groups]
+    parts = []  # (code, point_row, col_row, v, active) with codes local to the part's names
+    names, size, eo_row = [], [], []
+
+    def add_images(ids, widths_heights, eo):
+        names.append(np.asarray(ids, dtype=str))
+        size.append(np.asarray(widths_heights, dtype=float).reshape(-1, 2))
+        eo_row.append(np.asarray(eo, dtype=np.int64))
+
+    offset = 0
+    if linescan:
+        add_images(block.images.ids, np.full((len(block.images.ids), 2), np.nan), np.full(len(block.images.ids), -1))
+        parts.append((b.line_obs["image"], b.line_obs["point"], block.observations.col_row[b.line_obs["kept"]],
                       result.residuals_px, result.observation_active))
-        if result.frame_residuals_px is not None:
+        offset = len(block.images.ids)
+    frame_images = frame_block is not None and len(frame_block.images) and "image_points" in residual_groups
+    if frame_images:
+        cameras = frame_block.cameras
+        wh = [(cameras[c].width, cameras[c].height) for c in frame_block.images.camera_ids]
+        add_images(frame_block.images.ids, wh, np.arange(len(frame_block.images.ids)))
+        if linescan:
             group = b.problem.group("image_points")
-            parts.append((group.labels["image"], group.labels["point"],
+            parts.append((offset + np.asarray(b.frame_obs["image"]), b.frame_obs["point"],
                           frame_block.observations.col_row[b.frame_obs["kept"]], result.frame_residuals_px,
                           group.active))
-    elif "image_points" in names:
-        group = b.problem.group("image_points")
-        parts.append((group.labels["image"], group.labels["point"], block.observations.col_row[b.kept_observations],
-                      result.residuals_px, result.observation_active))
-    if frame_block is not None and len(frame_block.images):
-        for image, camera in zip(frame_block.images.ids, frame_block.images.camera_ids):
-            spec = frame_block.cameras[camera]
-            size[str(image)] = (int(spec.width), int(spec.height))
+        else:
+            parts.append((b.observation_image, b.observation_point, block.observations.col_row[b.kept_observations],
+                          result.residuals_px, result.observation_active))
+        offset += len(frame_block.images.ids)
     satellite = getattr(result, "components", {}).get("satellite")
     if satellite is not None:
-        parts.append((satellite.image_ids, satellite.point_ids,
+        ids, code = np.unique(np.asarray(satellite.image_ids, dtype=str), return_inverse=True)
+        add_images(ids, np.full((len(ids), 2), np.nan), np.full(len(ids), -1))
+        parts.append((offset + code, _point_rows(result, satellite.point_ids),
                       block.satellite.observations.col_row[satellite.observation_index], satellite.residuals_px,
                       satellite.active))
-    if not parts:
-        return {"image": np.zeros(0, str), "point": np.zeros(0, str), "col": np.zeros(0), "row": np.zeros(0),
-                "v": np.zeros((0, 2)), "active": np.zeros(0, bool), "size": size}
-    col_row = np.vstack([np.asarray(p[2], dtype=float).reshape(-1, 2) for p in parts])
-    return {"image": np.concatenate([np.asarray(p[0], dtype=str) for p in parts]),
-            "point": np.concatenate([np.asarray(p[1], dtype=str) for p in parts]),
+    col_row = np.vstack([np.asarray(p[2], dtype=float).reshape(-1, 2) for p in parts]) if parts else np.zeros((0, 2))
+    return {"code": np.concatenate([np.asarray(p[0], dtype=np.int64) for p in parts]) if parts else np.zeros(0, int),
+            "point_row": np.concatenate([np.asarray(p[1], dtype=np.int64) for p in parts]) if parts else np.zeros(0, int),
             "col": col_row[:, 0], "row": col_row[:, 1],
-            "v": np.vstack([np.asarray(p[3], dtype=float).reshape(-1, 2) for p in parts]),
-            "active": np.concatenate([np.asarray(p[4], dtype=bool) for p in parts]), "size": size}
+            "v": np.vstack([np.asarray(p[3], dtype=float).reshape(-1, 2) for p in parts]) if parts else np.zeros((0, 2)),
+            "active": np.concatenate([np.asarray(p[4], dtype=bool) for p in parts]) if parts else np.zeros(0, bool),
+            "names": np.concatenate(names) if names else np.zeros(0, str),
+            "size": np.vstack(size) if size else np.zeros((0, 2)),
+            "eo_row": np.concatenate(eo_row) if eo_row else np.zeros(0, np.int64)}
 
 
 def _centres(result):
@@ -162,75 +188,80 @@ def _tile_half_size(centre: np.ndarray, size: np.ndarray) -> np.ndarray:
 
 
 def _frame_tiles(result, obs, rows):
-    """The tiles of :func:`.report_figures.residual_mosaic_png` for frame images (None when the
-    observations ``rows`` are not all of frame images with a projection centre)."""
-    block = result.bundle.block
-    frame_block = block.frame if hasattr(block, "strips") else block
-    position = getattr(result, "eo_position", None)
-    if frame_block is None or position is None or len(position) == 0:
+    """The tiles of :func:`.report_figures.residual_mosaic_png` for the observations ``rows``
+    (None unless they are all of frame images)."""
+    codes = obs["code"][rows]
+    if len(codes) == 0 or np.any(obs["eo_row"][codes] < 0):
         return None
-    ids = np.asarray(frame_block.images.ids, dtype=str)
-    order = np.argsort(ids)
-    at = np.clip(np.searchsorted(ids[order], obs["image"][rows]), 0, len(ids) - 1)
-    tile = order[at]
-    if not np.all(ids[tile] == obs["image"][rows]):
-        return None
-    size = np.array([obs["size"][i] for i in ids], dtype=float)
-    centre = np.asarray(position[:, :2], dtype=float)
+    frame = np.flatnonzero(obs["eo_row"] >= 0)
+    centre = np.asarray(result.eo_position[obs["eo_row"][frame], :2], dtype=float)
+    size = obs["size"][frame]
+    tile_of = np.full(len(obs["names"]), -1, dtype=np.int64)
+    tile_of[frame] = np.arange(len(frame))
     half = np.tile(_tile_half_size(centre, size), (len(centre), 1))
-    return {"centre": centre, "half": half, "size": size, "image": tile,
+    return {"centre": centre, "half": half, "size": size, "image": tile_of[codes],
             "col_row": np.stack([obs["col"][rows], obs["row"][rows]], axis=1)}
 
 
 def _residual_figures(result, obs) -> str:
     ok = obs["active"] & np.all(np.isfinite(obs["v"]), axis=1)
-    n = int(ok.sum())
-    if n == 0:
-        return "<p class=\"note\">No image observations.</p>\n"
     okr = np.flatnonzero(ok)
+    if len(okr) == 0:
+        return "<p class=\"note\">No image observations.</p>\n"
     tiles = _frame_tiles(result, obs, okr)
+    n_images = len(obs["names"])
+    code = obs["code"][okr]
+    count = np.bincount(code, minlength=n_images)
+    rms = np.sqrt(np.bincount(code, weights=np.sum(obs["v"][okr] ** 2, axis=1), minlength=n_images)
+                  / np.maximum(2 * count, 1))
     if tiles is not None:
-        pick = figures.subsample(len(okr), 2 * figures.MAX_VECTORS)
-        tiles = {**tiles, "image": tiles["image"][pick], "col_row": tiles["col_row"][pick]}
-        png = figures.residual_mosaic_png(None, obs["v"][okr[pick]], None, len(pick), len(okr), tiles)
+        frame = np.flatnonzero(obs["eo_row"] >= 0)
+        tile_rms = np.where(count[frame] > 0, rms[frame], np.nan)
+        # vectors only where a tile gets enough of them to show a pattern (MOSAIC_VECTORS_PER_TILE)
+        pick = (okr[figures.subsample(len(okr), 2 * figures.MAX_VECTORS)]
+                if 2 * figures.MAX_VECTORS >= MOSAIC_VECTORS_PER_TILE * len(frame) else okr[:0])
+        tiles = {**_frame_tiles(result, obs, pick if len(pick) else okr[:1]), "rms": tile_rms}
+        if not len(pick):
+            tiles["image"], tiles["col_row"] = tiles["image"][:0], tiles["col_row"][:0]
+        png = figures.residual_mosaic_png(None, obs["v"][pick], None, len(pick), len(okr), tiles)
         caption = ("The block in plan (computation frame, m): each frame image as a tile at its projection centre, "
-                   "in its own axes (col to the right, row down; the tiles are shrunk so that neighbours do not "
-                   "overlap), with its image residuals (px, drawn with -v_row upwards) at their measured position. "
-                   "Systematic patterns (a rotation, a scale, one strip apart) show as aligned vectors. "
-                   f"{len(pick):,} of {len(okr):,} residuals drawn"
-                   + (" (an even random subsample)." if len(pick) < len(okr) else "."))
+                   "coloured by the RMS of its image residuals (the tiles are shrunk so that neighbours do not "
+                   "overlap)"
+                   + (", with its residual vectors (px, col to the right, -v_row upwards) at their measured position "
+                      "in the image's own axes: systematic patterns (a rotation, a scale, one strip apart) show as "
+                      f"aligned vectors. {len(pick):,} of {len(okr):,} residuals drawn"
+                      + (" (an even random subsample)." if len(pick) < len(okr) else ".")
+                      if len(pick) else
+                      f". With {len(frame):,} images the tiles are too small for vectors: the panels below show "
+                      "those of the worst images."))
     else:
-        point_ids = np.asarray(result.bundle.point_ids, dtype=str)
-        order = np.argsort(point_ids)
-        row = order[np.clip(np.searchsorted(point_ids[order], obs["point"]), 0, len(order) - 1)]
-        xyz = result.points_xyz[row]
-        placed = ok & (point_ids[row] == obs["point"]) & np.all(np.isfinite(xyz), axis=1)
-        sel = np.flatnonzero(placed)
-        pick = sel[figures.subsample(len(sel))]
-        png = figures.residual_mosaic_png(xyz[pick, :2], obs["v"][pick], _centres(result), len(pick), len(sel))
+        placed = okr[obs["point_row"][okr] >= 0]
+        placed = placed[np.all(np.isfinite(result.points_xyz[obs["point_row"][placed]]), axis=1)]
+        pick = placed[figures.subsample(len(placed))]
+        xyz = result.points_xyz[obs["point_row"][pick]]
+        png = figures.residual_mosaic_png(xyz[:, :2], obs["v"][pick], _centres(result), len(pick), len(placed))
         caption = ("The block in plan (computation frame, m): each image residual (px; v_col to the right, v_row "
                    "drawn upwards as -v_row, since rows run down the image) at the adjusted position of its point, "
                    "with the projection centres or trajectories. Systematic patterns show as aligned vectors. "
-                   f"{len(pick):,} of {len(sel):,} residuals drawn"
-                   + (" (an even random subsample)." if len(pick) < len(sel) else "."))
+                   f"{len(pick):,} of {len(placed):,} residuals drawn"
+                   + (" (an even random subsample)." if len(pick) < len(placed) else "."))
     out = [_img(png, "image residuals of the block in plan", caption)]
-    images, code = np.unique(obs["image"][ok], return_inverse=True)
-    v = obs["v"][ok]
-    count = np.bincount(code, minlength=len(images))
-    rms = np.sqrt(np.bincount(code, weights=np.sum(v**2, axis=1), minlength=len(images)) / np.maximum(2 * count, 1))
-    if len(images) <= ALL_PANELS_UP_TO:
-        chosen, what = np.arange(len(images)), "every image"
+    seen = np.flatnonzero(count > 0)
+    if len(seen) <= ALL_PANELS_UP_TO:
+        chosen, what = seen, "every image"
     else:
-        chosen = np.argsort(-rms, kind="stable")[:WORST_PANELS]
-        what = f"the {WORST_PANELS} of {len(images):,} images with the largest RMS residual"
-    ok_rows = np.flatnonzero(ok)
+        chosen = seen[np.argsort(-rms[seen], kind="stable")[:WORST_PANELS]]
+        what = f"the {WORST_PANELS} of {len(seen):,} images with the largest RMS residual"
+    order = np.argsort(code, kind="stable")
+    bounds = np.searchsorted(code[order], np.arange(n_images + 1))
     panels = []
     for k in chosen:
-        rows = ok_rows[code == k]
+        rows = okr[order[bounds[k]:bounds[k + 1]]]
         rows = rows[figures.subsample(len(rows), 1500)]
-        image = str(images[k])
-        panels.append({"title": f"{image}\nRMS {rms[k]:.2f} px, {count[k]} points", "col": obs["col"][rows],
-                       "row": obs["row"][rows], "v": obs["v"][rows], "size": obs["size"].get(image)})
+        image_size = obs["size"][k]
+        panels.append({"title": f"{obs['names'][k]}\nRMS {rms[k]:.2f} px, {count[k]} points", "col": obs["col"][rows],
+                       "row": obs["row"][rows], "v": obs["v"][rows],
+                       "size": None if not np.all(np.isfinite(image_size)) else tuple(int(x) for x in image_size)})
     out.append(_img(figures.image_panels_png(panels), "image residual vectors per image",
                     f"Residual vectors in the image (px; col to the right, row down), {what}; the key arrow gives "
                     "the scale of each panel. Frame images show their full format; line and satellite images the "
@@ -246,7 +277,7 @@ def _precision_figure(result) -> str:
     if not ok.any():
         return "<p class=\"note\">No posterior sigmas (covariances were not computed).</p>\n"
     sel = np.flatnonzero(ok)
-    keep = sel[figures.subsample(len(sel), 20000)]
+    keep = sel[figures.subsample(len(sel), 12000)]
     # control and check points are always drawn
     keep = np.union1d(keep, sel[roles[sel] != "tie"])
     png = figures.precision_map_png(xyz[keep, :2], np.hypot(sigma[keep, 0], sigma[keep, 1]), sigma[keep, 2],

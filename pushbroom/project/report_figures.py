@@ -37,12 +37,16 @@ def subsample(n: int, limit: int = MAX_VECTORS, seed: int = 0) -> np.ndarray:
     return np.sort(np.random.default_rng(seed).choice(n, size=limit, replace=False))
 
 
-def _figure(width_in: float, height_in: float):
+def _figure(width_in: float, height_in: float, left=0.8, right=0.25, bottom=0.6, top=0.55, wspace=0.3, hspace=0.5):
+    """A figure with fixed margins (inches; ``wspace``, ``hspace`` fractions of the axes): a
+    layout engine would cost more than all the drawing of a large block."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    figure = Figure(figsize=(width_in, height_in), dpi=_DPI, layout="constrained")
+    figure = Figure(figsize=(width_in, height_in), dpi=_DPI)
     FigureCanvasAgg(figure)
+    figure.subplots_adjust(left=left / width_in, right=1 - right / width_in, bottom=bottom / height_in,
+                           top=1 - top / height_in, wspace=wspace, hspace=hspace)
     return figure
 
 
@@ -89,14 +93,22 @@ def residual_mosaic_png(ground_xy: np.ndarray, v_px: np.ndarray, centres_xy: np.
     width and height), ``size`` (k, 2) px, ``image`` (n,) the tile of each residual, ``col_row`` (n, 2).
     ``drawn`` of ``total`` residuals are given.
     """
-    figure = _figure(7.5, 6.4)
+    figure = _figure(8.0, 6.4, top=0.6, right=0.2)
     axes = figure.add_subplot()
     if tiles is not None:
         from matplotlib.collections import PolyCollection
 
         c, h = tiles["centre"], tiles["half"]
         corners = np.stack([c + h * np.array(s) for s in ((-1, -1), (1, -1), (1, 1), (-1, 1))], axis=1)
-        axes.add_collection(PolyCollection(corners, facecolors="0.96", edgecolors="0.65", linewidths=0.5))
+        rms = np.asarray(tiles["rms"], dtype=float)
+        shown = np.isfinite(rms)
+        cells = PolyCollection(corners[shown], array=rms[shown], cmap="YlOrRd", edgecolors="0.55",
+                               linewidths=0.3 if len(c) > 200 else 0.6, alpha=0.75)
+        if shown.any():
+            cells.set_clim(float(np.min(rms[shown])), float(np.max(rms[shown])))
+        axes.add_collection(cells)
+        bar = figure.colorbar(cells, ax=axes, shrink=0.8, pad=0.02)
+        bar.set_label("RMS image residual of the image (px)", fontsize=8)
         k = tiles["image"]
         relative = tiles["col_row"] / tiles["size"][k] - 0.5          # -0.5 .. 0.5 over the image
         x = c[k, 0] + 2 * h[k, 0] * relative[:, 0]
@@ -106,7 +118,8 @@ def residual_mosaic_png(ground_xy: np.ndarray, v_px: np.ndarray, centres_xy: np.
         low, high = (c - h).min(axis=0), (c + h).max(axis=0)
         axes.set_xlim(low[0] - 0.02 * np.ptp([low[0], high[0]]), high[0] + 0.02 * np.ptp([low[0], high[0]]))
         axes.set_ylim(low[1] - 0.02 * np.ptp([low[1], high[1]]), high[1] + 0.02 * np.ptp([low[1], high[1]]))
-        title = f"Image residuals per image, each image a tile at its projection centre ({drawn:,} of {total:,} drawn)"
+        title = (f"Each image a tile at its projection centre, coloured by its RMS residual; {drawn:,} of {total:,} "
+                 "residual vectors drawn")
     else:
         x, y = ground_xy[:, 0], ground_xy[:, 1]
         if centres_xy is not None and len(centres_xy):
@@ -115,14 +128,15 @@ def residual_mosaic_png(ground_xy: np.ndarray, v_px: np.ndarray, centres_xy: np.
         extent = float(np.ptp(ground_xy, axis=0).max()) if len(ground_xy) else 1.0
         scale = _vector_scale(v_px[:, 0], v_px[:, 1], extent, 0.03)
         title = f"Image residuals at their ground points ({drawn:,} of {total:,} drawn)"
-    key = _key_length(scale, extent, 0.1 if tiles is not None else 0.08)
-    _quiver(axes, x, y, v_px[:, 0], -v_px[:, 1], scale, key, f"{key:g} px image residual", color="C3",
-            key_position=(0.72, 1.02), width=0.0016)
+    if len(v_px):
+        key = _key_length(scale, extent, 0.1 if tiles is not None else 0.08)
+        _quiver(axes, x, y, v_px[:, 0], -v_px[:, 1], scale, key, f"{key:g} px image residual",
+                color="k" if tiles is not None else "C3", key_position=(0.68, 1.02), width=0.0016)
     axes.set_xlabel("X (m)")
     axes.set_ylabel("Y (m)")
     axes.set_aspect("equal", adjustable="box" if tiles is not None else "datalim")
     axes.ticklabel_format(useOffset=False, style="plain")
-    axes.set_title(title, fontsize=9, loc="left", pad=18)
+    figure.suptitle(title, fontsize=9, x=0.02, y=0.985, ha="left")
     return _png(figure)
 
 
@@ -132,7 +146,8 @@ def image_panels_png(panels: list, columns: int = 3) -> bytes:
     ``panels``: dicts ``title``, ``col``, ``row``, ``v`` (n, 2) px, ``size`` (width, height) px or None.
     """
     rows = int(np.ceil(len(panels) / columns))
-    figure = _figure(3.2 * columns, 2.9 * rows + 0.3)
+    figure = _figure(3.2 * columns, 2.9 * rows + 0.3, left=0.7, right=0.2, bottom=0.55, top=0.75, wspace=0.45,
+                     hspace=0.85)
     scale_all = []
     for p in panels:
         width, height = p["size"] if p["size"] is not None else (np.ptp(p["col"]) + 1, np.ptp(p["row"]) + 1)
@@ -162,7 +177,7 @@ def precision_map_png(xy: np.ndarray, sigma_xy: np.ndarray, sigma_z: np.ndarray,
                       total: int) -> bytes:
     """Two maps of the adjusted points coloured by their posterior sigma: planimetric
     sqrt(sX^2 + sY^2) and height sZ (m); control points as triangles, check points as squares."""
-    figure = _figure(10.0, 4.6)
+    figure = _figure(10.0, 4.6, left=0.7, right=0.1, top=0.75, wspace=0.25)
     for k, (values, label) in enumerate(((sigma_xy, "sigma XY = sqrt(sX² + sY²) (m)"), (sigma_z, "sigma Z (m)"))):
         axes = figure.add_subplot(1, 2, k + 1)
         finite = np.isfinite(values)
@@ -196,7 +211,7 @@ def ground_residuals_png(listings: list) -> bytes:
 
     ``listings``: dicts ``role``, ``xy`` (n, 2), ``d`` (n, 3) m.
     """
-    figure = _figure(10.0, 4.6)
+    figure = _figure(10.0, 4.6, left=0.7, right=0.1, top=0.5, wspace=0.25)
     all_xy = np.vstack([item["xy"] for item in listings])
     all_d = np.vstack([item["d"] for item in listings])
     extent = float(np.ptp(all_xy, axis=0).max()) or 1.0
@@ -237,7 +252,8 @@ def trajectory_corrections_png(strips: list) -> bytes:
 
     ``strips``: dicts ``strip``, ``t`` (n,) s, ``d`` (n, 6) m and deg, ``sigma`` (n, 6) m and deg.
     """
-    figure = _figure(10.0, 2.3 * len(strips) + 0.4)
+    figure = _figure(10.0, 2.3 * len(strips) + 0.4, left=0.7, right=0.2, bottom=0.55, top=0.45, wspace=0.2,
+                     hspace=0.75)
     names = (("dX", "dY", "dZ"), ("domega", "dphi", "dkappa"))
     for s, strip in enumerate(strips):
         t = strip["t"] - strip["t"][0]
@@ -263,7 +279,9 @@ def variance_components_png(labels: list, components: np.ndarray, factors: np.nd
     """Bars of the variance component s_k^2 of every observation group (1: the given sigmas fit),
     and, when estimated, the factor variance component estimation applied to the given variances."""
     n = len(labels)
-    figure = _figure(7.5, 0.45 * n * (2 if factors is not None else 1) + 1.2)
+    height = 0.45 * n * (2 if factors is not None else 1) + 1.2 + (0.35 if factors is not None else 0.0)
+    figure = _figure(7.5, height, left=0.3 + 0.065 * max(len(label) for label in labels), right=0.3,
+                     bottom=0.6 + (0.35 if factors is not None else 0.0), top=0.4)
     axes = figure.add_subplot()
     y = np.arange(n)
     height = 0.4 if factors is not None else 0.6
