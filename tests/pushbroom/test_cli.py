@@ -11,7 +11,7 @@ from helpers.umask import UMASKS, mode, process_umask
 from pushbroom.cli import main
 from pushbroom.simulate import FrameBlockSpec, simulate_frame_block
 
-OUTPUTS = ["report.json", "report.txt", "images.csv", "trajectory.csv", "points.csv", "residuals.csv", "cameras.toml"]
+OUTPUTS = ["report.json", "report.txt", "report.html", "images.csv", "trajectory.csv", "points.csv", "residuals.csv", "cameras.toml"]
 
 
 @pytest.fixture(scope="module")
@@ -37,9 +37,12 @@ def test_adjust_writes_every_output_and_report_json_as_specified(project, capsys
     for name in OUTPUTS:
         assert (out / name).is_file(), name
     report = json.loads((out / "report.json").read_text())
+    # the required keys in the format's order, then the statistics keys beside them (project-format.md)
     assert list(report) == [
         "format", "converged", "iterations", "seconds", "sigma0", "redundancy", "counts",
         "image_residuals", "control", "check", "blunders",
+        "sigma0_definition", "groups", "variance_components", "control_points", "check_points", "largest_w",
+        "data_snooping",
     ]
     assert list(report["counts"]) == ["images", "points", "image_observations", "control_points", "check_points"]
     assert list(report["image_residuals"]) == ["rmse_px", "max_px"]

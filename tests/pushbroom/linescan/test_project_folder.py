@@ -175,12 +175,14 @@ def test_adjust_command_writes_every_output(small_sim, folder, tmp_path, capsys)
     p = _copy(folder, tmp_path)
     assert main(["adjust", str(p)]) == 0
     out = p / "out"
-    for name in ("report.json", "report.txt", "images.csv", "trajectory.csv", "points.csv", "residuals.csv",
-                 "cameras.toml"):
+    for name in ("report.json", "report.txt", "report.html", "images.csv", "trajectory.csv", "points.csv",
+                 "residuals.csv", "cameras.toml"):
         assert (out / name).exists(), name
     report = json.loads((out / "report.json").read_text())
+    # the required keys and the statistics keys beside them (project-format.md)
     assert set(report) == {"format", "converged", "iterations", "seconds", "sigma0", "redundancy", "counts",
-                           "image_residuals", "control", "check", "blunders"}
+                           "image_residuals", "control", "check", "blunders", "sigma0_definition", "groups",
+                           "variance_components", "control_points", "check_points", "largest_w", "data_snooping"}
     assert report["converged"] and 0.8 < report["sigma0"] < 1.25
     assert report["counts"]["images"] == 6 and report["counts"]["control_points"] == 4
     # The adjusted trajectory at the input times, close to the truth, with sigmas.
