@@ -202,7 +202,7 @@ def _row_keys(columns: list) -> np.ndarray:
     return np.ascontiguousarray(packed).view(np.uint64)
 
 
-def read_csv(path, *, required, optional=()) -> CsvTable:
+def read_csv(path, *, required, optional=(), extra=False) -> CsvTable:
     """Read a project CSV file and check its header.
 
     Parameters
@@ -212,7 +212,11 @@ def read_csv(path, *, required, optional=()) -> CsvTable:
     required : sequence of str
         Columns that must be present.
     optional : sequence of str
-        Further columns that may be present; any other column is refused.
+        Further columns that may be present; any other column is refused unless ``extra``.
+    extra : bool
+        Accept columns of other names too (the point files of the command line, whose further
+        columns are kept or ignored by the command); empty, repeated and missing names are
+        still refused.
 
     Returns
     -------
@@ -229,7 +233,7 @@ def read_csv(path, *, required, optional=()) -> CsvTable:
     plain = split_plain_csv(data)
     if plain is not None:
         header = tuple(plain.header)
-        check_header(path, int(plain.line_numbers[0]), header, tuple(required), tuple(optional))
+        check_header(path, int(plain.line_numbers[0]), header, tuple(required), tuple(optional), extra=extra)
         return CsvTable(path, header, int(plain.line_numbers[0]), dict(zip(header, plain.columns)),
                         plain.line_numbers[1:], ascii_only=True)
     numbers, lines, ascii_only = _content_lines(path, data)
@@ -241,7 +245,7 @@ def read_csv(path, *, required, optional=()) -> CsvTable:
     rows = _parse_rows(path, numbers, lines)
     header = tuple(name.strip() for name in rows[0])
     header_line = int(numbers[0])
-    check_header(path, header_line, header, tuple(required), tuple(optional))
+    check_header(path, header_line, header, tuple(required), tuple(optional), extra=extra)
     body = rows[1:]
     _check_field_counts(path, numbers[1:], body, header)
     columns = _columns(header, body)
@@ -331,8 +335,8 @@ def _raise_multiline_record(path: Path, numbers: list, lines: list):
     )
 
 
-def check_header(path: Path, line: int, header: tuple, required: tuple, optional: tuple):
-    """Refuse empty, repeated, unknown and missing column names."""
+def check_header(path: Path, line: int, header: tuple, required: tuple, optional: tuple, extra: bool = False):
+    """Refuse empty, repeated, unknown (unless ``extra``) and missing column names."""
     found = ",".join(header)
     allowed = required + optional
     seen = set()
@@ -346,7 +350,7 @@ def check_header(path: Path, line: int, header: tuple, required: tuple, optional
             raise ProjectFormatError(f"expected each column once, found {name!r} twice",
                                      path=path, line=line, column=name)
         seen.add(name)
-        if name not in allowed:
+        if name not in allowed and not extra:
             hint = difflib.get_close_matches(name, allowed, n=1)
             raise ProjectFormatError(
                 f"unknown column {name!r}"
