@@ -364,7 +364,9 @@ def _statistics_tables(report: dict) -> str:
             row = [g["label"], g["count"], _num(g["redundancy"], ".1f"), _num(g["redundancy_share"], ".3f"),
                    _num(g["rms_normalized"], ".3f"), _num(g["variance_component"], ".3f")]
             if estimated:
-                row.append(_num(g.get("variance_factor"), ".3f"))
+                not_estimated = not report["variance_components"]["estimated"].get(g["label"], True)
+                row.append(_num(g.get("variance_factor"), ".3f") + (" (too little redundancy: not estimated)"
+                                                                   if not_estimated else ""))
             rows.append(row)
         out.append(_table(header, rows))
     for key, title, note in (
