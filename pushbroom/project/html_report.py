@@ -257,7 +257,7 @@ def _residual_figures(result, obs) -> str:
     panels = []
     for k in chosen:
         rows = okr[order[bounds[k]:bounds[k + 1]]]
-        rows = rows[figures.subsample(len(rows), 1500)]
+        rows = rows[figures.subsample(len(rows), 1000)]
         image_size = obs["size"][k]
         panels.append({"title": f"{obs['names'][k]}\nRMS {rms[k]:.2f} px, {count[k]} points", "col": obs["col"][rows],
                        "row": obs["row"][rows], "v": obs["v"][rows],
@@ -277,7 +277,7 @@ def _precision_figure(result) -> str:
     if not ok.any():
         return "<p class=\"note\">No posterior sigmas (covariances were not computed).</p>\n"
     sel = np.flatnonzero(ok)
-    keep = sel[figures.subsample(len(sel), 12000)]
+    keep = sel[figures.subsample(len(sel), 8000)]
     # control and check points are always drawn
     keep = np.union1d(keep, sel[roles[sel] != "tie"])
     png = figures.precision_map_png(xyz[keep, :2], np.hypot(sigma[keep, 0], sigma[keep, 1]), sigma[keep, 2],
