@@ -176,7 +176,9 @@ def report_text(result, report) -> str:
                                                     for x, y, f in zip(a, sg, free[i])) + "\n")
     for analysis in result.self_calibration:
         focal, focal_sigma = result.focal_length[analysis["sensor"]]
-        out.write(f"\n  Sensor {analysis['sensor']}: adjusted focal length {focal:.5f} +- {focal_sigma:.5f} mm "
+        # the focal length's sigma is 0 exactly where it is fixed (LinescanResult.focal_length)
+        out.write(f"\n  Sensor {analysis['sensor']}: adjusted focal length "
+                  f"{value_with_sigma(focal, focal_sigma, focal_sigma != 0)} mm "
                   "(focal_length below: the correction of the given one)")
         out.write(self_calibration_text(analysis))
     out.write(snooping_text(report))
