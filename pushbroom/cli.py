@@ -52,6 +52,11 @@ def _adjust(project: Path, out: Path, quiet: bool) -> int:
     if not quiet:
         print(f"adjusting {block.name!r}: {', '.join(parts)}, {n_obs} image observations", file=sys.stderr)
     result = adjust_project_block(block, options)
+    from .project.report_figures import figures_available
+
+    if not figures_available():
+        print("pushbroom: matplotlib is not installed (the plots extra): report.html is written without figures",
+              file=sys.stderr)
     files = result_files(result)
     write_files_atomically(out, files)
     if not quiet:
