@@ -52,6 +52,16 @@ _COMPONENTS = {
 }
 
 
+#: Format of residuals and minimal detectable blunders per unit in the tables: fixed decimals at
+#: about 1/1000 of a typical sigma (0.01 um, 0.001 px, 0.1 mm, 1e-5 deg), significant digits else.
+_UNIT_SPEC = {"um": ".2f", "px": ".3f", "m": ".4f", "mm": ".4f", "deg": ".5f"}
+
+
+def unit_spec(unit: str) -> str:
+    """The format of a residual or an MDB in ``unit`` in report.txt and report.html."""
+    return _UNIT_SPEC.get(unit, ".4g")
+
+
 def component_names(residual_group: str, m: int) -> tuple:
     """(name, unit, factor) of the m residual components of a group; ``c0``, ``c1`` ... in the
     adjustment's own units for groups without a name table."""
@@ -279,7 +289,8 @@ def statistics_text(report: dict) -> str:
         out.write(f"    {'observation':28s}{'comp':>6s}{'v':>11s}{'w':>8s}{'r':>7s}{'MDB':>11s}  unit\n")
         for item in group["largest"]:
             ident = " ".join(item["observation"].values())
-            out.write(f"    {ident[:28]:28s}{item['component']:>6s}{_cell(item['residual'], '.4g', 11)}"
+            spec = unit_spec(item["unit"])
+            out.write(f"    {ident[:28]:28s}{item['component']:>6s}{_cell(item['residual'], spec, 11)}"
                       f"{_cell(item['w'], '.2f', 8)}{_cell(item['redundancy_number'], '.4f', 7)}"
-                      f"{_cell(item['mdb'], '.4g', 11)}  {item['unit']}\n")
+                      f"{_cell(item['mdb'], spec, 11)}  {item['unit']}\n")
     return out.getvalue()
