@@ -34,13 +34,14 @@ from . import native
 from .adjustment.codegen import generated_function
 from .adjustment.scatter import scatter_add
 from .collinearity import collinearity_sx, image_ray_sx
-from .native import I64, PTR
+from .native import I64, INT, PTR
 from .rotation import rotation_from_elements_sx
 
 __all__ = ["linear_sums", "linearize", "linear_sums_generated", "linearize_generated"]
 
-_UNIT = native.BuildUnit("intersection", native.source_file("intersection.c"), exact_rounding=True)
-_ARGTYPES = {"linearize": ([I64, I64] + [PTR] * 13, I64), "linear_sums": ([I64, I64] + [PTR] * 8, None)}
+_UNIT = native.source_unit("intersection", "intersection.c", exact_rounding=True)
+#: The last argument is the number of threads (frame.native.thread_count).
+_ARGTYPES = {"linearize": ([I64, I64] + [PTR] * 13 + [INT], I64), "linear_sums": ([I64, I64] + [PTR] * 8 + [INT], None)}
 #: The upper entries of a symmetric 3 x 3 matrix in the order of the sums: 00, 11, 22, 01, 02, 12.
 UPPER = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
 
@@ -126,7 +127,7 @@ def linear_sums(pi, n_points, m, c, xr, f):
     t_lin = np.zeros((3, n_points))
     d = np.empty((3, n))
     kernel(n, n_points, pi.ctypes.data, m.ctypes.data, c.ctypes.data, xr.ctypes.data, f.ctypes.data,
-           n_lin.ctypes.data, t_lin.ctypes.data, d.ctypes.data)
+           n_lin.ctypes.data, t_lin.ctypes.data, d.ctypes.data, native.thread_count())
     return n_lin, t_lin, d
 
 
@@ -164,5 +165,5 @@ def linearize(pi, xyz, m, c, f, w, xy, pp):
     behind = np.empty(n, dtype=np.uint8)
     kernel(n, n_points, pi.ctypes.data, xyz.ctypes.data, m.ctypes.data, c.ctypes.data, f.ctypes.data,
            w.ctypes.data, xy.ctypes.data, pp.ctypes.data, normal.ctypes.data, rhs.ctypes.data,
-           length.ctypes.data, v.ctypes.data, behind.ctypes.data)
+           length.ctypes.data, v.ctypes.data, behind.ctypes.data, native.thread_count())
     return behind.view(bool), normal, rhs, length, v

@@ -3,9 +3,12 @@
 Calling a ``casadi.Function`` once per observation, or even its ``map`` with numpy arrays, costs
 far more than the arithmetic (DESIGN.md: 284 ms for the BAL Dubrovnik-16 Jacobians through
 ``map``, 9 ms through generated C).  So the Function is turned into C, the batch loop of
-``frame/native/src/casadi_batch.c`` is appended, and the file is built once by :mod:`frame.native`
-(cached on disk under a key of the Function's serialisation, the flags, the compiler and the CPU
-target); every later evaluation is one call through ctypes with pointers into numpy arrays.
+``frame/native/src/casadi_batch.c`` is appended (:mod:`frame.native.casadi_source`), and the
+library is found by :mod:`frame.native`: built into the package for the library's own kinds
+(:mod:`frame.native.builtin`, under a key of the Function's serialisation), else built once at
+run time and cached on disk (under a key of the serialisation, the flags, the compiler and the
+CPU target); every later evaluation is one call through ctypes with pointers into numpy arrays,
+on :func:`frame.native.thread_count` threads.
 Where no compiler works (or ``PUSHBROOM_NO_CODEGEN`` is set), the CasADi virtual machine
 evaluates a mapped Function instead (same equations, slower; :mod:`frame.native` says so once
 per process).
@@ -18,9 +21,7 @@ compiled kernel (which stores CasADi's column-major blocks row-major).
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import math
-import re
 import threading
 
 import casadi as ca
@@ -29,41 +30,6 @@ import numpy as np
 from .. import native
 
 __all__ = ["BatchFunction", "generated_function"]
-
-#: Options of CasADi's code generator (part of every kernel's identity).
-_GENERATOR_OPTIONS = {"with_header": False, "casadi_int": "long long"}
-
-
-def _build_unit(function: ca.Function) -> tuple:
-    """The :class:`frame.native.BuildUnit` of ``function``'s batch kernel, and its entry point's name.
-
-    Its identity is what the generated text is a function of (the Function's serialisation, the
-    CasADi version, the generator's options and the batch loop), so that a cached kernel is found
-    without generating the C again.
-    """
-    loop = native.source_file("casadi_batch.c")
-    serialised = function.serialize()
-    identity = "\n".join([serialised, ca.__version__, repr(sorted(_GENERATOR_OPTIONS.items())), loop])
-    # The kernel is renamed after its identity so that several kernels can share one process.
-    name = "k" + hashlib.sha256(identity.encode()).hexdigest()[:24]
-
-    def source() -> str:
-        symbols = [function.sx_in(i) for i in range(function.n_in())]
-        renamed = ca.Function(name, symbols, function.call(symbols))
-        generator = ca.CodeGenerator(f"{name}.c", dict(_GENERATOR_OPTIONS))
-        generator.add(renamed)
-        return generator.dump() + "\n" + loop
-
-    defines = (
-        ("BATCH_FUNCTION", name),
-        ("BATCH_N_IN", function.n_in()),
-        ("BATCH_N_OUT", function.n_out()),
-        ("BATCH_OUT_ROWS", ",".join(str(function.size1_out(j)) for j in range(function.n_out()))),
-        ("BATCH_OUT_COLS", ",".join(str(function.size2_out(j)) for j in range(function.n_out()))),
-    )
-    stem = "residual_" + re.sub(r"[^A-Za-z0-9_]", "_", function.name())[:40]
-    return native.BuildUnit(stem, source, defines=defines, identity=identity), f"{name}_batch"
-
 
 class BatchFunction:
     """A CasADi Function evaluated over a batch of observations at once.
@@ -93,9 +59,10 @@ class BatchFunction:
         self._c_function = None
         self.backend = "vm"
         if backend in ("auto", "c"):
-            unit, symbol = _build_unit(function)
+            unit, symbol = native.casadi_source.batch_unit(function)
             try:
-                self._c_function = native.function(unit, symbol, [ctypes.c_longlong] + [ctypes.c_void_p] * 5)
+                self._c_function = native.function(unit, symbol, [ctypes.c_longlong] + [ctypes.c_void_p] * 5
+                                                  + [ctypes.c_int])  # the last: the number of threads
                 self.backend = "c"
             except native.NativeCodeUnavailable as exc:
                 if backend == "c":
@@ -195,7 +162,8 @@ class BatchFunction:
         in_ptrs = (ctypes.c_void_p * self.n_in)(*[a.ctypes.data for a in arrays])
         out_ptrs = (ctypes.c_void_p * self.n_out)(*[o.ctypes.data for o in outputs])
         row_ptrs = (ctypes.c_void_p * self.n_in)(*[None if r is None else r.ctypes.data for r in rows])
-        status = self._c_function(n, in_ptrs, self._in_sizes_c, row_ptrs, out_ptrs, self._out_sizes_c)
+        status = self._c_function(n, in_ptrs, self._in_sizes_c, row_ptrs, out_ptrs, self._out_sizes_c,
+                                  native.thread_count())
         if status:
             raise RuntimeError(f"generated {self.function.name()} failed with status {status}")
         return outputs

@@ -43,21 +43,22 @@ __all__ = ["available", "gram_scatter", "pair_products", "matmul_gather_scatter"
 
 #: Argument types of every kernel of ``frame/native/src``; the sized ones (block sizes S1, S2,
 #: ...) are built once per size combination, about three times faster than loops over run-time sizes.
+#: The last argument of every kernel is the number of threads (:func:`frame.native.thread_count`).
 _ARGTYPES = {
-    "gram_scatter": [I64, PTR, PTR, PTR, I64, PTR, DBL, INT],
-    "pair_products": [I64, PTR, I64, PTR, I64, PTR, I64, PTR, PTR, PTR, INT],
-    "matmul_gather_scatter": [I64, PTR, PTR, PTR, I64, PTR, I64, PTR, DBL, INT, INT],
-    "scale_rows_columns": [I64, PTR, PTR, PTR, I64, PTR, INT],
-    "quadratic_rows": [I64, PTR, PTR, PTR, I64, PTR, I64, PTR, DBL, INT],
-    "strided_block_matmul": [I64, PTR, I64, PTR, I64, PTR, I64, PTR, PTR, I64, PTR, DBL, INT],
-    "scatter_rows": [I64, I64, PTR, I64, PTR, PTR, INT],
-    "group_normal_equations": [I64] + [PTR] * 13,
+    "gram_scatter": [I64, PTR, PTR, PTR, I64, PTR, DBL, INT, INT],
+    "pair_products": [I64, PTR, I64, PTR, I64, PTR, I64, PTR, PTR, PTR, INT, INT],
+    "matmul_gather_scatter": [I64, PTR, PTR, PTR, I64, PTR, I64, PTR, DBL, INT, INT, INT],
+    "scale_rows_columns": [I64, PTR, PTR, PTR, I64, PTR, INT, INT],
+    "quadratic_rows": [I64, PTR, PTR, PTR, I64, PTR, I64, PTR, DBL, INT, INT],
+    "strided_block_matmul": [I64, PTR, I64, PTR, I64, PTR, I64, PTR, PTR, I64, PTR, DBL, INT, INT],
+    "scatter_rows": [I64, I64, PTR, I64, PTR, PTR, INT, INT],
+    "group_normal_equations": [I64] + [PTR] * 13 + [INT],
 }
 
 
 def _unit(name: str, defines: tuple = ()) -> native.BuildUnit:
     stem = name + "".join(f"_{value}" for _, value in defines if str(value).isdigit())
-    return native.BuildUnit(stem, native.source_file(f"{name}.c"), defines=defines)
+    return native.source_unit(stem, f"{name}.c", defines)
 
 
 def _entry(name: str, sizes: tuple = ()):
@@ -111,7 +112,8 @@ def gram_scatter(A: np.ndarray, B: np.ndarray, index: np.ndarray, out: np.ndarra
     _check_out(out, (out.shape[0], ka, kb))
     if n:
         status = _entry("gram_scatter", (m, ka, kb))(
-            n, A.ctypes.data, B.ctypes.data, index.ctypes.data, out.shape[0], out.ctypes.data, sign, check
+            n, A.ctypes.data, B.ctypes.data, index.ctypes.data, out.shape[0], out.ctypes.data, sign, check,
+            native.thread_count(),
         )
         _check_status(status, "gram_scatter")
 
@@ -138,7 +140,7 @@ def pair_products(
             raise ValueError(f"ia, ib and slot must have one entry per pair, found {len(ia)}, {len(ib)}, {len(slot)}")
         status = _entry("pair_products", (ka, kb, d))(
             len(ia), ia.ctypes.data, len(Y), ib.ctypes.data, len(W), slot.ctypes.data, out.shape[0],
-            Y.ctypes.data, W.ctypes.data, out.ctypes.data, check,
+            Y.ctypes.data, W.ctypes.data, out.ctypes.data, check, native.thread_count(),
         )
         _check_status(status, "pair_products")
 
@@ -150,7 +152,8 @@ def scatter_rows(index: np.ndarray, values: np.ndarray, out: np.ndarray, check: 
     w = values.reshape(n, -1).shape[1] if n else 0
     _check_out(out, (out.shape[0], w) if out.ndim == 2 else out.shape)
     if n:
-        status = _entry("scatter_rows")(n, w, index.ctypes.data, out.shape[0], values.ctypes.data, out.ctypes.data, check)
+        status = _entry("scatter_rows")(n, w, index.ctypes.data, out.shape[0], values.ctypes.data, out.ctypes.data, check,
+                                        native.thread_count())
         _check_status(status, "scatter_rows")
 
 
@@ -189,7 +192,7 @@ def matmul_gather_scatter(
     if n:
         status = _entry("matmul_gather_scatter", (p, q, r, int(transpose_a)))(
             n, A.ctypes.data, B.ctypes.data, b_index.ctypes.data, len(B), out_pointer, out.shape[0], out.ctypes.data, sign, check,
-            int(overwrite),
+            int(overwrite), native.thread_count(),
         )
         _check_status(status, "matmul_gather_scatter")
 
@@ -223,7 +226,7 @@ def scale_rows_columns(J: np.ndarray, row_scale=None, index=None, column_scale=N
             n, J.ctypes.data, None if row_scale is None else row_scale.ctypes.data,
             None if column_scale is None else index.ctypes.data,
             0 if column_scale is None else len(column_scale),
-            None if column_scale is None else column_scale.ctypes.data, check,
+            None if column_scale is None else column_scale.ctypes.data, check, native.thread_count(),
         )
         _check_status(status, "scale_rows_columns")
 
@@ -259,7 +262,7 @@ def quadratic_rows(A, B, Q, base, ld: int, out, factor: float = 1.0, check: bool
     if n:
         status = _entry("quadratic_rows", (m, ka, kb))(
             n, A.ctypes.data, B.ctypes.data, flat.ctypes.data, len(flat), base.ctypes.data, int(ld),
-            out.ctypes.data, float(factor), check,
+            out.ctypes.data, float(factor), check, native.thread_count(),
         )
         _check_status(status, "quadratic_rows")
 
@@ -290,6 +293,7 @@ def strided_block_matmul(Q, base, ld: int, rows: int, Y, y_index, out, out_index
         status = _entry("strided_block_matmul", (rows, q, r))(
             len(base), flat.ctypes.data, len(flat), base.ctypes.data, int(ld), Y.ctypes.data, len(Y),
             y_index.ctypes.data, out.ctypes.data, out.shape[0], out_index.ctypes.data, float(sign), check,
+            native.thread_count(),
         )
         _check_status(status, "strided_block_matmul")
 
@@ -355,7 +359,7 @@ def group_normal_equations(residual, reduced, pairs, point=None):
         return
     defines = _group_defines(m, dims, tuple((a, b) for a, b, _, _ in pairs), d)
     stem = f"group_normal_equations_{m}_{'x'.join(map(str, dims)) or 'none'}_{len(pairs)}_{d}"
-    unit = native.BuildUnit(stem, native.source_file("group_normal_equations.c"), defines=defines)
+    unit = native.source_unit(stem, "group_normal_equations.c", defines)
     entry = native.function(unit, "group_normal_equations", _ARGTYPES["group_normal_equations"])
 
     def pointers(arrays):
@@ -371,6 +375,6 @@ def group_normal_equations(residual, reduced, pairs, point=None):
                  pointers(w_out)]
     else:
         args += [None, None, None, None, None, None]
-    status = entry(*args)
+    status = entry(*args, native.thread_count())
     del keep
     _check_status(status, "group_normal_equations")

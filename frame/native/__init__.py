@@ -30,7 +30,8 @@ from __future__ import annotations
 
 import ctypes
 
-from .build import BuildUnit, cache_directory, source_file
+from . import builtin, casadi_source
+from .build import BuildUnit, cache_directory, source_file, source_unit
 from .registry import (
     NativeCodeUnavailable,
     compiler_available,
@@ -41,10 +42,11 @@ from .registry import (
     load_kernel,
     report_fallback,
 )
+from .threads import available_cores, thread_count
 
-__all__ = ["BuildUnit", "DBL", "I64", "INT", "NativeCodeUnavailable", "PTR", "cache_directory",
+__all__ = ["BuildUnit", "DBL", "I64", "INT", "NativeCodeUnavailable", "PTR", "available_cores", "cache_directory",
            "compiler_available", "disabled_reason", "failure", "function", "function_or_none", "load_kernel",
-           "report_fallback", "source_file"]
+           "report_fallback", "source_file", "source_unit", "thread_count"]
 
 #: ctypes argument types of the kernels: int64 counts and indices, pointers, doubles, C ints.
 I64, PTR, DBL, INT = ctypes.c_longlong, ctypes.c_void_p, ctypes.c_double, ctypes.c_int

@@ -21,6 +21,7 @@ import functools
 import hashlib
 import json
 import os
+import re
 import subprocess
 import tempfile
 from dataclasses import dataclass
@@ -29,7 +30,7 @@ from pathlib import Path
 from . import toolchain
 
 __all__ = ["BuildUnit", "build", "build_description", "cache_directory", "cache_key", "cached", "discard",
-           "library_path", "run_compiler", "source_file"]
+           "inline_headers", "library_path", "run_compiler", "source_file", "source_unit"]
 
 #: Version of the key and manifest layout; raised when their meaning changes.
 KEY_FORMAT = 1
@@ -46,8 +47,18 @@ def cache_directory() -> Path:
 
 @functools.lru_cache(maxsize=None)
 def source_file(name: str) -> str:
-    """Text of the hand-written C file ``name`` shipped in ``frame/native/src/`` (package data)."""
-    return resources.files(__package__).joinpath("src", name).read_text(encoding="utf-8")
+    """Text of the hand-written C file ``name`` shipped in ``frame/native/src/`` (package data), with
+    the headers of that folder it includes (``#include "parallel.h"``) written out in place, so
+    that the text is complete and its hash covers them."""
+    return inline_headers(resources.files(__package__).joinpath("src", name).read_text(encoding="utf-8"))
+
+
+_LOCAL_INCLUDE = re.compile(r'^#include "([A-Za-z0-9_]+\.h)"[ \t]*$', re.MULTILINE)
+
+
+def inline_headers(text: str) -> str:
+    """``text`` with every ``#include "name.h"`` of ``frame/native/src/`` replaced by that header's text."""
+    return _LOCAL_INCLUDE.sub(lambda match: source_file(match.group(1)).rstrip("\n"), text)
 
 
 @dataclass(frozen=True)
@@ -67,6 +78,13 @@ class BuildUnit:
         Build without floating-point contraction, for kernels that must round like numpy.
     identity : str or None
         What the source text is a function of; None: the text itself.
+    generator : str or None
+        The program that writes the text from its identity (``casadi 3.8.2``): part of the key of
+        a library built at run time, not of a library built into the package (:mod:`.builtin`).
+    recipe : tuple
+        How the package's build makes the same text (:mod:`.catalogue`): ``("file", path)`` of a
+        C file of the package (relative to its root), ``("casadi", serialised Function)``, or
+        empty (the text itself is recorded).
     """
 
     stem: str
@@ -74,6 +92,8 @@ class BuildUnit:
     defines: tuple = ()
     exact_rounding: bool = False
     identity: str | None = None
+    generator: str | None = None
+    recipe: tuple = ()
 
     def __post_init__(self):
         if callable(self.source) and self.identity is None:
@@ -90,13 +110,20 @@ class BuildUnit:
         return "sha256:" + hashlib.sha256(self.text().encode()).hexdigest()
 
 
+def source_unit(stem: str, name: str, defines: tuple = (), exact_rounding: bool = False) -> BuildUnit:
+    """The :class:`BuildUnit` of the hand-written kernel ``frame/native/src/<name>`` with ``defines``."""
+    return BuildUnit(stem, source_file(name), defines=tuple(defines), exact_rounding=exact_rounding,
+                     recipe=("file", f"frame/native/src/{name}"))
+
+
 def build_description(unit: BuildUnit, tools: toolchain.Toolchain) -> dict:
     """Everything the library of ``unit`` is built from and for (the cache key's contents)."""
     return {
         "format": KEY_FORMAT,
         "stem": unit.stem,
         "source": unit.source_digest(),
-        "flags": toolchain.flags(unit.defines, unit.exact_rounding) + list(toolchain.LINK_LIBRARIES),
+        **({"generator": unit.generator} if unit.generator else {}),
+        "flags": toolchain.flags(unit.defines, unit.exact_rounding, tools.openmp) + list(toolchain.LINK_LIBRARIES),
         **tools.description(),
     }
 
@@ -156,7 +183,7 @@ def build(unit: BuildUnit, tools: toolchain.Toolchain) -> Path:
         c_file.write_text(unit.text(), encoding="utf-8")
         built = Path(scratch) / library.name
         run_compiler(toolchain.compile_command(tools.compiler, str(c_file), str(built), unit.defines,
-                                               unit.exact_rounding))
+                                               unit.exact_rounding, tools.openmp))
         manifest = Path(scratch) / "manifest.json"
         manifest.write_text(json.dumps(description, sort_keys=True, indent=1) + "\n", encoding="utf-8")
         # The library first, then its manifest: a reader that sees the manifest sees the library.

@@ -22,7 +22,7 @@ import subprocess
 import sys
 import threading
 
-from . import build, toolchain
+from . import build, builtin, toolchain
 
 __all__ = ["NativeCodeUnavailable", "compiler_available", "disabled_reason", "failure", "function",
            "function_or_none", "load_kernel", "report_fallback", "reset"]
@@ -39,6 +39,7 @@ _functions: dict = {}  # (BuildUnit key, symbol) -> configured ctypes function
 _failures: dict = {}  # BuildUnit key -> reason
 _failures_by_stem: dict = {}
 _state = {"toolchain": None, "probed": False, "reported": False}
+_recorders: list = []  # lists that receive every (unit, symbol) asked for (frame.native.catalogue)
 
 
 def disabled_reason() -> str | None:
@@ -57,7 +58,8 @@ def _toolchain() -> toolchain.Toolchain:
                 _state["toolchain"] = None if compiler is None else toolchain.describe(compiler)
                 _state["probed"] = True
     if _state["toolchain"] is None:
-        raise NativeCodeUnavailable("no C compiler found (looked for $CC, cc, gcc and clang on the PATH)")
+        raise NativeCodeUnavailable("no C compiler found (looked for $CC, cc, gcc and clang on the PATH) for "
+                                    "code that is not built into the package")
     return _state["toolchain"]
 
 
@@ -129,15 +131,22 @@ def function(unit: build.BuildUnit, symbol: str, argtypes, restype=ctypes.c_int)
     NativeCodeUnavailable
         With the reason (see the module docstring).
     """
+    for recorder in _recorders:
+        recorder.append((unit, symbol))
     key = (_unit_key(unit), symbol)
     entry = _functions.get(key)
     if entry is not None and disabled_reason() is None:
         return entry
-    handle = _library(unit)
-    try:
-        entry = getattr(handle, symbol)
-    except AttributeError as exc:
-        raise NativeCodeUnavailable(f"{unit.stem} has no function {symbol!r}") from exc
+    reason = disabled_reason()
+    if reason is not None:
+        raise NativeCodeUnavailable(reason)
+    entry = builtin.lookup(unit, symbol)
+    if entry is None:
+        handle = _library(unit)
+        try:
+            entry = getattr(handle, symbol)
+        except AttributeError as exc:
+            raise NativeCodeUnavailable(f"{unit.stem} has no function {symbol!r}") from exc
     entry.argtypes = list(argtypes)
     entry.restype = restype
     _functions[key] = entry
@@ -171,16 +180,20 @@ def failure(stem: str) -> str | None:
     return _failures_by_stem.get(stem)
 
 
-def load_kernel(source: str, stem: str, symbol: str, argtypes, restype=None):
+def load_kernel(source: str, stem: str, symbol: str, argtypes, restype=None, origin: str | None = None):
     """The ctypes function ``symbol`` of C ``source`` (built on first use), or None when it cannot be had.
 
     For kernels that must round like their numpy twin: built without floating-point contraction.
     ``source`` is the complete C text, ``stem`` names the cached file, ``argtypes`` and
-    ``restype`` are set on the returned function.  None when ``PUSHBROOM_NO_CODEGEN`` is set or
-    there is no compiler or the build failed (the reason is in :func:`failure`, and printed once
-    per process); the caller then runs its numpy form.
+    ``restype`` are set on the returned function.  ``origin``: the C file of the package that
+    ``source`` is the text of (relative to the package's root, ``pushbroom/linesensor/x.c``), so
+    that the package's build can build it in (:mod:`.catalogue`).  None when
+    ``PUSHBROOM_NO_CODEGEN`` is set, or the kernel is not built in and there is no compiler or
+    the build failed (the reason is in :func:`failure`, and printed once per process); the
+    caller then runs its numpy form.
     """
-    return function_or_none(build.BuildUnit(stem, source, exact_rounding=True), symbol, argtypes, restype)
+    unit = build.BuildUnit(stem, source, exact_rounding=True, recipe=("file", origin) if origin else ())
+    return function_or_none(unit, symbol, argtypes, restype)
 
 
 def reset() -> None:
@@ -195,3 +208,4 @@ def reset() -> None:
         _failures_by_stem.clear()
         _unit_locks.clear()
         _state.update(toolchain=None, probed=False, reported=False)
+    builtin.reset()

@@ -1,9 +1,11 @@
 """The C compiler, the one set of flags every kernel is built with, and what they resolve to.
 
-Every native library of the package is built by :func:`compile_command`: one compiler (the first
-of ``$CC``, ``cc``, ``gcc``, ``clang`` found on the PATH), the flags of :data:`BASE_FLAGS` and
-:data:`TARGET_FLAGS`, and ``-ffp-contract=off`` for kernels that must round like their numpy
-twins operation for operation (no fused multiply-add).
+Every library built at run time (the kinds and kernel sizes that are not built into the package,
+:mod:`.builtin`) is built by :func:`compile_command`: one compiler (the first of ``$CC``, ``cc``,
+``gcc``, ``clang`` found on the PATH), the flags of :data:`BASE_FLAGS` and :data:`TARGET_FLAGS`,
+:data:`OPENMP_FLAGS` when the compiler builds and links OpenMP code (probed once per process:
+the kernels' threads, ``frame/native/src/parallel.h``), and ``-ffp-contract=off`` for kernels
+that must round like their numpy twins operation for operation (no fused multiply-add).
 
 The cache key must name what the code was built *for*, not just what it was built *from*: with
 ``-march=native`` the same source and flags give different machine code on different CPUs.  So
@@ -23,11 +25,12 @@ import shutil
 import struct
 import subprocess
 import sys
+import tempfile
 import threading
 from dataclasses import dataclass
 
-__all__ = ["BASE_FLAGS", "EXACT_ROUNDING_FLAGS", "LINK_LIBRARIES", "TARGET_FLAGS", "Toolchain", "compile_command",
-           "describe", "find_compiler"]
+__all__ = ["BASE_FLAGS", "EXACT_ROUNDING_FLAGS", "LINK_LIBRARIES", "OPENMP_FLAGS", "TARGET_FLAGS", "Toolchain",
+           "compile_command", "describe", "find_compiler"]
 
 #: Optimisation and shared-library flags of every build.
 BASE_FLAGS = ("-O3", "-fPIC", "-shared")
@@ -37,6 +40,8 @@ TARGET_FLAGS = ("-march=native",)
 EXACT_ROUNDING_FLAGS = ("-ffp-contract=off",)
 #: Linked into every library (the generated code and the kernels call libm).
 LINK_LIBRARIES = ("-lm",)
+#: Compile and link flags of the kernels' threads, where the compiler supports them.
+OPENMP_FLAGS = ("-fopenmp",)
 
 #: Options of Clang's compile job that name the target (each followed by its value).
 _CLANG_TARGET_OPTIONS = ("-target-cpu", "-target-feature", "-triple", "-tune-cpu")
@@ -55,11 +60,14 @@ class Toolchain:
     target : tuple of str
         What :data:`TARGET_FLAGS` resolve to on this machine (``-march=znver3 -mavx2 ...``), or
         the CPU's model and flags when the compiler cannot say.
+    openmp : bool
+        The compiler builds and links :data:`OPENMP_FLAGS` (then every library is built with them).
     """
 
     compiler: str
     identity: tuple
     target: tuple
+    openmp: bool = False
 
     def description(self) -> dict:
         """Everything about the toolchain that goes into a cache key (JSON-serialisable)."""
@@ -85,7 +93,8 @@ def find_compiler() -> str | None:
     return None
 
 
-def compile_command(compiler: str, source: str, output: str, defines=(), exact_rounding: bool = False) -> list:
+def compile_command(compiler: str, source: str, output: str, defines=(), exact_rounding: bool = False,
+                    openmp: bool = False) -> list:
     """The one compiler command line of the package (a list for :func:`subprocess.run`).
 
     Parameters
@@ -97,14 +106,16 @@ def compile_command(compiler: str, source: str, output: str, defines=(), exact_r
         Compile-time constants, passed as ``-Dname=value``.
     exact_rounding : bool
         Add :data:`EXACT_ROUNDING_FLAGS`.
+    openmp : bool
+        Add :data:`OPENMP_FLAGS` (compile and link).
     """
-    return [compiler, *flags(defines, exact_rounding), "-o", output, source, *LINK_LIBRARIES]
+    return [compiler, *flags(defines, exact_rounding, openmp), "-o", output, source, *LINK_LIBRARIES]
 
 
-def flags(defines=(), exact_rounding: bool = False) -> list:
+def flags(defines=(), exact_rounding: bool = False, openmp: bool = False) -> list:
     """Every flag of a build, in command-line order (what the cache key records)."""
     return [*BASE_FLAGS, *TARGET_FLAGS, *(EXACT_ROUNDING_FLAGS if exact_rounding else ()),
-            *(f"-D{name}={value}" for name, value in defines)]
+            *(OPENMP_FLAGS if openmp else ()), *(f"-D{name}={value}" for name, value in defines)]
 
 
 _lock = threading.Lock()
@@ -138,7 +149,22 @@ def _probe(compiler: str) -> Toolchain:
     if not identity:
         identity = (_version_banner(compiler),)
     target = _resolved_target(text) or _cpu_description()
-    return Toolchain(compiler=os.path.realpath(compiler), identity=identity, target=target)
+    return Toolchain(compiler=os.path.realpath(compiler), identity=identity, target=target,
+                     openmp=_builds_openmp(compiler))
+
+
+_OPENMP_PROBE = "#include <omp.h>\nint main(void) { return omp_get_max_threads() > 0 ? 0 : 1; }\n"
+
+
+def _builds_openmp(compiler: str) -> bool:
+    """True when ``compiler`` compiles and links a program with :data:`OPENMP_FLAGS` (about 50 ms)."""
+    with tempfile.TemporaryDirectory(prefix="pushbroom-openmp-") as scratch:
+        try:
+            shown = subprocess.run([compiler, *OPENMP_FLAGS, "-x", "c", "-", "-o", os.path.join(scratch, "probe")],
+                                   input=_OPENMP_PROBE, capture_output=True, text=True, timeout=60)
+        except (OSError, subprocess.SubprocessError):
+            return False
+    return shown.returncode == 0
 
 
 def _resolved_target(text: str) -> tuple:

@@ -1,6 +1,8 @@
 /* Compiled form of pushbroom/linesensor/ground_to_image.py (search_numpy): the ground-to-image
    search of a line sensor on its certified pose and detector tables, one point at a time.
-   The formulas and their order follow the numpy form; see that module's docstring. */
+   The formulas and their order follow the numpy form; see that module's docstring.  Threads
+   (frame.native.threads) take points in chunks: each point's search is independent of the others,
+   so its numbers do not depend on the number of threads. */
 #include <math.h>
 #include <string.h>
 
@@ -303,7 +305,8 @@ void search(i64 n, const double* xyz, const double* up, const double* column, co
             const double* bs, const double* col, const double* cs, const double* pix, const double* planes,
             const double* plane_slopes, double t_lo, double t_hi,
             double n_cols, double tol_t, double tol_px, double pos_err, double rot_err, double det_err,
-            int max_iterations, double* out_t, double* out_col, signed char* out_status, double* out_residual) {
+            int max_iterations, double* out_t, double* out_col, signed char* out_status, double* out_residual,
+            int threads) {
   Tables T = {{times, n_nodes, time_bucket, n_time_buckets, time_inv_step}, values, start, end, basis,
               {a, n_det, a_bucket, n_a_buckets, a_inv_step}, b, bs, col, cs, pix, light_time, aberration, omega,
               planes, plane_slopes};
@@ -313,6 +316,8 @@ void search(i64 n, const double* xyz, const double* up, const double* column, co
   pose_at(&T, t_lo, &k_end, 1, f_lo, df_lo);
   pose_at(&T, t_hi, &k_end, 1, f_hi, df_hi);
   const NodePosition at_lo = node_position(&T, t_lo), at_hi = node_position(&T, t_hi);
+  const int team = threads < 1 ? 1 : (threads > 64 ? 64 : threads);
+#pragma omp parallel for schedule(dynamic, 64) num_threads(team) if (team > 1 && n >= 256)
   for (i64 i = 0; i < n; ++i) {
     const double* X = xyz + 3 * i;
     const double* U = up ? up + 3 * i : 0;

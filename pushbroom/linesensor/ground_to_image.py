@@ -319,8 +319,9 @@ def _kernel():
     if _ARGTYPES is None:
         _ARGTYPES = [I64, PTR, PTR, PTR, PTR, INT, INT, PTR, I64, PTR, PTR, I64, DBL, PTR, PTR, PTR, PTR, I64, PTR, PTR,
                      I64, DBL, PTR, PTR, PTR, PTR, PTR, PTR, PTR, DBL, DBL, DBL, DBL, DBL, DBL, DBL, DBL, INT, PTR, PTR,
-                     PTR, PTR]
-    return load_kernel(_SOURCE.read_text(), "linesensor_ground_to_image", "search", _ARGTYPES)
+                     PTR, PTR, INT]  # the last: the number of threads
+    return load_kernel(_SOURCE.read_text(), "linesensor_ground_to_image", "search", _ARGTYPES,
+                       origin="pushbroom/linesensor/ground_to_image.c")
 
 
 def _buckets(table, name: str, nodes):
@@ -351,6 +352,8 @@ def search(pose_table, detector, xyz, corr: PointCorrections, span, n_cols: int,
 
     ``compiled``: None uses the compiled pass when it is available, True requires it, False forces numpy.
     """
+    from frame.native import thread_count
+
     kernel = _kernel() if compiled is not False else None
     if compiled and kernel is None:
         raise RuntimeError("project: the compiled ground-to-image search is not available (no C compiler, or "
@@ -385,5 +388,6 @@ def search(pose_table, detector, xyz, corr: PointCorrections, span, n_cols: int,
            planes[0].ctypes.data, planes[1].ctypes.data,
            float(span[0]), float(span[1]), float(n_cols), float(time_tolerance_s), float(tolerance_px),
            float(pose_table.position_error_m), float(pose_table.rotation_error_rad), float(detector.error_px),
-           int(max_iterations), out_t.ctypes.data, out_col.ctypes.data, status.ctypes.data, out_residual.ctypes.data)
+           int(max_iterations), out_t.ctypes.data, out_col.ctypes.data, status.ctypes.data, out_residual.ctypes.data,
+           thread_count())
     return SearchResult(out_t, out_col, status, out_residual)

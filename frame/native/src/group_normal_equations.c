@@ -15,7 +15,10 @@
      GROUP_PAIRS      PAIR(q, a, b, k_a, k_b) for every pair of inputs
      GROUP_POINT_DIM  d, or 0 without an eliminated point
    limit: n_nodes per input, n_slots per pair, then n_points and n_incidences per input.
+   Threads split the blocks of every output array (parallel.h): part p adds an observation's
+   terms to the blocks of its ranges only, so each block receives its terms in observation order.
    Returns 1 without writing anything when an index is out of range. */
+#include "parallel.h"
 typedef long long i64;
 typedef unsigned long long u64;
 
@@ -33,7 +36,7 @@ typedef unsigned long long u64;
 
 int group_normal_equations(i64 n, const double* R, const double** J, const i64** node, double** B,
                            const i64** slot, double** U, const i64* limit, const double* JE, const i64* point,
-                           double* V, double* BE, const i64** incidence, double** W) {
+                           double* V, double* BE, const i64** incidence, double** W, int threads) {
   enum { n_inputs = 0
 #define INPUT(a, k) + 1
     GROUP_INPUTS
@@ -44,7 +47,6 @@ int group_normal_equations(i64 n, const double* R, const double** J, const i64**
     GROUP_PAIRS
 #undef PAIR
   };
-  (void) n_pairs;
   for (i64 i = 0; i < n; ++i) {
     if (0
 #define INPUT(a, k) || (u64) node[a][i] >= (u64) limit[a]
@@ -61,25 +63,58 @@ int group_normal_equations(i64 n, const double* R, const double** J, const i64**
 #endif
         ) return 1;
   }
-  for (i64 i = 0; i < n; ++i) {
-    const double* r = R + i * GROUP_M;
-#define INPUT(a, k) const double* j##a = J[a] + i * (GROUP_M * (k));
+  /* the output arrays in the order of limit: nodes, slots, points, incidences */
+  enum { n_outputs = n_inputs + n_pairs + (GROUP_POINT_DIM ? 1 + n_inputs : 0) };
+  const i64* owner[n_outputs > 0 ? n_outputs : 1];
+  {
+    int o = 0;
+#define INPUT(a, k) owner[o++] = node[a];
     GROUP_INPUTS
 #undef INPUT
-#define PAIR(q, a, b, ka, kb) GRAM(j##a, ka, j##b, kb, U[q] + slot[q][i] * ((ka) * (kb)), +=)
+#define PAIR(q, a, b, ka, kb) owner[o++] = slot[q];
     GROUP_PAIRS
 #undef PAIR
-#define INPUT(a, k) GRAM(j##a, k, r, 1, B[a] + node[a][i] * (k), -=)
-    GROUP_INPUTS
-#undef INPUT
 #if GROUP_POINT_DIM
-    const double* je = JE + i * (GROUP_M * GROUP_POINT_DIM);
-    GRAM(je, GROUP_POINT_DIM, je, GROUP_POINT_DIM, V + point[i] * (GROUP_POINT_DIM * GROUP_POINT_DIM), +=)
-    GRAM(je, GROUP_POINT_DIM, r, 1, BE + point[i] * GROUP_POINT_DIM, -=)
-#define INPUT(a, k) GRAM(j##a, k, je, GROUP_POINT_DIM, W[a] + incidence[a][i] * ((k) * GROUP_POINT_DIM), +=)
+    owner[o++] = point;
+#define INPUT(a, k) owner[o++] = incidence[a];
     GROUP_INPUTS
 #undef INPUT
 #endif
+    (void) o;
+  }
+  const int T = pb_team_size(threads, n);
+  i64 bounds[n_outputs > 0 ? n_outputs : 1][PB_MAX_THREADS + 1];
+  for (int o = 0; o < n_outputs; ++o) pb_owner_bounds(owner[o], n, limit[o], T, bounds[o]);
+#pragma omp parallel num_threads(T) if (T > 1)
+  PB_FOR_PARTS(part, T) {
+    for (i64 i = 0; i < n; ++i) {
+      const double* r = R + i * GROUP_M;
+      int array = 0;
+#define INPUT(a, k) const double* j##a = J[a] + i * (GROUP_M * (k));
+      GROUP_INPUTS
+#undef INPUT
+      (void) r;
+#define OWNED (PB_OWNS(bounds[array], part, owner[array][i]))
+#define INPUT(a, k) if (OWNED) GRAM(j##a, k, r, 1, B[a] + node[a][i] * (k), -=) ++array;
+      GROUP_INPUTS
+#undef INPUT
+#define PAIR(q, a, b, ka, kb) if (OWNED) GRAM(j##a, ka, j##b, kb, U[q] + slot[q][i] * ((ka) * (kb)), +=) ++array;
+      GROUP_PAIRS
+#undef PAIR
+#if GROUP_POINT_DIM
+      const double* je = JE + i * (GROUP_M * GROUP_POINT_DIM);
+      if (OWNED) {
+        GRAM(je, GROUP_POINT_DIM, je, GROUP_POINT_DIM, V + point[i] * (GROUP_POINT_DIM * GROUP_POINT_DIM), +=)
+        GRAM(je, GROUP_POINT_DIM, r, 1, BE + point[i] * GROUP_POINT_DIM, -=)
+      }
+      ++array;
+#define INPUT(a, k) if (OWNED) GRAM(j##a, k, je, GROUP_POINT_DIM, W[a] + incidence[a][i] * ((k) * GROUP_POINT_DIM), +=) ++array;
+      GROUP_INPUTS
+#undef INPUT
+#endif
+#undef OWNED
+      (void) array;
+    }
   }
   return 0;
 }

@@ -2,8 +2,10 @@
    linearisation of frame.intersection.intersect_points in one pass over the observations each.
    Operations are written in numpy's order and built without fused multiply-add
    (-ffp-contract=off), and the sums run in observation order like np.bincount, so that both
-   paths give the same numbers. */
+   paths give the same numbers.  Threads split the points (parallel.h): each observation is
+   handled by the part that owns its point, so every point's sums run in observation order. */
 #include <math.h>
+#include "parallel.h"
 typedef long long i64;
 
 static const int I[6] = {0, 1, 2, 0, 0, 1}, J[6] = {0, 1, 2, 1, 2, 2};
@@ -11,9 +13,13 @@ static const int I[6] = {0, 1, 2, 0, 0, 1}, J[6] = {0, 1, 2, 1, 2, 2};
 /* m (9, n), c (3, n), xr = (x - x0, y - y0) (2, n), f (n); n_lin (6, n_points), t_lin (3, n_points)
    accumulated (zeroed by the caller); d (3, n) receives the unit rays. */
 void linear_sums(i64 n, i64 n_points, const i64* pi, const double* m, const double* c, const double* xr,
-                 const double* f, double* n_lin, double* t_lin, double* d) {
-  for (i64 i = 0; i < n; ++i) {
+                 const double* f, double* n_lin, double* t_lin, double* d, int threads) {
+  i64 bounds[PB_MAX_THREADS + 1];
+  const int T = pb_owner_bounds(pi, n, n_points, pb_team_size(threads, n), bounds);
+#pragma omp parallel num_threads(T) if (T > 1)
+  PB_FOR_PARTS(part, T) for (i64 i = 0; i < n; ++i) {
     const i64 p = pi[i];
+    if (!PB_OWNS(bounds, part, p)) continue;
     double r[3];
     for (int j = 0; j < 3; ++j) r[j] = m[j * n + i] * xr[i] + m[(3 + j) * n + i] * xr[n + i] - m[(6 + j) * n + i] * f[i];
     const double norm = sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
@@ -33,10 +39,14 @@ void linear_sums(i64 n, i64 n_points, const i64* pi, const double* m, const doub
    flagged in behind (n); the sums are then incomplete and the caller drops those points. */
 i64 linearize(i64 n, i64 n_points, const i64* pi, const double* xyz, const double* m, const double* c,
               const double* f, const double* w, const double* xy, const double* pp,
-              double* normal, double* rhs, double* length, double* v, unsigned char* behind) {
+              double* normal, double* rhs, double* length, double* v, unsigned char* behind, int threads) {
   i64 n_behind = 0;
-  for (i64 i = 0; i < n; ++i) {
+  i64 bounds[PB_MAX_THREADS + 1];
+  const int T = pb_owner_bounds(pi, n, n_points, pb_team_size(threads, n), bounds);
+#pragma omp parallel num_threads(T) if (T > 1) reduction(+: n_behind)
+  PB_FOR_PARTS(part, T) for (i64 i = 0; i < n; ++i) {
     const i64 p = pi[i];
+    if (!PB_OWNS(bounds, part, p)) continue;
     double dx[3], r[3];
     for (int j = 0; j < 3; ++j) dx[j] = xyz[j * n_points + p] - c[j * n + i];
     for (int k = 0; k < 3; ++k)

@@ -285,10 +285,13 @@ def test_every_c_source_is_package_data():
     missing = []
     for package in ("frame", "pushbroom"):
         patterns = package_data.get(package, [])
-        for path in (root / package).rglob("*.c"):
+        for path in [*(root / package).rglob("*.c"), *(root / package).rglob("*.h")]:
             name = path.relative_to(root / package).as_posix()
             if not any(fnmatch.fnmatch(name, p) for p in patterns):
                 missing.append(f"{package}/{name}")
     assert missing == []
     sources = sorted((root / "frame" / "native" / "src").glob("*.c"))
-    assert sources and all(native.source_file(p.name) == p.read_text() for p in sources)  # through importlib.resources
+    # through importlib.resources, with the headers of the folder written out in place
+    assert sources and all(native.source_file(p.name) == build.inline_headers(p.read_text()) for p in sources)
+    header = (root / "frame" / "native" / "src" / "parallel.h").read_text()
+    assert header.rstrip("\n") in native.source_file("gram_scatter.c") and "#include \"" not in native.source_file("gram_scatter.c")
