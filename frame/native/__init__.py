@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import ctypes
 
-from . import builtin, casadi_source
+from . import builtin, casadi_source, catalogue
 from .build import BuildUnit, cache_directory, source_file, source_unit
 from .registry import (
     NativeCodeUnavailable,

@@ -18,6 +18,10 @@ package, called through ctypes like the libraries built at run time):
   run-time cache, without generating C, and a unit whose equation changed is not found (and is
   built at run time instead).
 
+The library is looked for beside this module, then in the installed distribution (a source
+tree run beside an installed copy, as the test suite is, uses the installed library): safe
+because a unit is taken only under the key of its exact code.
+
 ``PUSHBROOM_BUILTIN_TARGET`` (``x86-64-v2``, ``x86-64-v3``, ``generic``) picks a level instead of
 the CPU's best; ``none`` switches the built-in library off (the run-time build and fallbacks only).
 """
@@ -75,12 +79,32 @@ _lock = threading.Lock()
 _state: dict = {}
 
 
+#: The distribution whose installed copy may hold the library (see the module docstring).
+DISTRIBUTION = "pushbroom-orientation"
+
+
+def _folders() -> list:
+    folders = [Path(__file__).parent]
+    try:
+        from importlib import metadata
+
+        installed = Path(metadata.distribution(DISTRIBUTION).locate_file("frame/native"))
+        if installed.resolve() != folders[0].resolve():
+            folders.append(installed)
+    except Exception:  # noqa: BLE001 - not installed, or metadata unreadable: this folder only
+        pass
+    return folders
+
+
 def _library_file(level: str) -> Path | None:
-    folder = Path(__file__).parent
-    for suffix in importlib.machinery.EXTENSION_SUFFIXES:
-        path = folder / (module_name(level) + suffix)
-        if path.is_file():
-            return path
+    folders = _state.get("folders")
+    if folders is None:
+        folders = _state["folders"] = _folders()
+    for folder in folders:
+        for suffix in importlib.machinery.EXTENSION_SUFFIXES:
+            path = folder / (module_name(level) + suffix)
+            if path.is_file():
+                return path
     return None
 
 
