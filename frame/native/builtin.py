@@ -37,6 +37,8 @@ import platform
 import threading
 from pathlib import Path
 
+from . import threads
+
 __all__ = ["BUILTIN_FORMAT", "TARGET_VARIABLE", "builtin_key", "cpu_supports", "exported_name", "levels", "lookup",
            "module_name", "reset", "status"]
 
@@ -143,6 +145,7 @@ def _choose() -> dict:
     if not built:
         return {"library": None, "level": None, "path": None,
                 "reason": "the package was installed without its built-in kernels"}
+    threads.prefer_passive_waiting()
     try:
         baseline = ctypes.CDLL(str(_library_file(built[0])))
     except OSError as exc:

@@ -22,7 +22,7 @@ import subprocess
 import sys
 import threading
 
-from . import build, builtin, toolchain
+from . import build, builtin, threads, toolchain
 
 __all__ = ["NativeCodeUnavailable", "compiler_available", "disabled_reason", "failure", "function",
            "function_or_none", "load_kernel", "report_fallback", "reset"]
@@ -107,6 +107,7 @@ def _library(unit: build.BuildUnit) -> ctypes.CDLL:
 
 
 def _build_and_load(unit, tools) -> ctypes.CDLL:
+    threads.prefer_passive_waiting()
     try:
         path = build.build(unit, tools)
         try:

@@ -230,3 +230,22 @@ def test_a_bundle_adjustment_is_the_same_on_one_and_two_threads(monkeypatch):
         monkeypatch.setenv("PUSHBROOM_THREADS", count)
         results.append(compute())
     assert_bit_identical(results)
+
+
+@pytest.mark.parametrize("given, expected", [(None, "passive"), ("active", "active")])
+def test_waiting_threads_sleep_unless_the_user_says_otherwise(given, expected):
+    """Loading the kernels sets OMP_WAIT_POLICY=passive in a process that has none (spinning waiters
+    slow a busy machine down), and keeps the user's own setting."""
+    import os
+    import subprocess
+    import sys
+
+    env = {key: value for key, value in os.environ.items() if key != "OMP_WAIT_POLICY"}
+    if given is not None:
+        env["OMP_WAIT_POLICY"] = given
+    code = ("import os; import numpy as np; from frame.adjustment import kernels; "
+            "kernels.gram_scatter(np.ones((4, 2, 3)), np.ones((4, 2, 3)), np.zeros(4, int), np.zeros((1, 3, 3))); "
+            "print(os.environ.get('OMP_WAIT_POLICY'))")
+    shown = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    assert shown.returncode == 0, shown.stderr
+    assert shown.stdout.strip() == expected
