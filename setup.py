@@ -52,8 +52,10 @@ OPENMP_FLAGS = ["-fopenmp"]
 LEVEL_FLAGS = {"x86-64-v2": ["-march=x86-64-v2"], "x86-64-v3": ["-march=x86-64-v3"], "generic": []}
 
 CPU_PROBE = r"""
-/* Which level this CPU runs (frame.native.builtin.cpu_supports), and the module's name only:
-   the library is called through ctypes, never imported. */
+/* Which level this CPU runs (frame.native.builtin.cpu_supports), and an empty module: the library
+   is called through ctypes, but importing it (pkgutil.walk_packages, documentation tools) works. */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
 int pb_builtin_cpu_supports_x86_64_v3(void) {
 #if (defined(__GNUC__) || defined(__clang__)) && defined(__x86_64__)
   __builtin_cpu_init();
@@ -63,7 +65,11 @@ int pb_builtin_cpu_supports_x86_64_v3(void) {
   return 0;
 #endif
 }
-void* PyInit_%(module)s(void) { return 0; }
+static struct PyModuleDef pb_module = {
+  PyModuleDef_HEAD_INIT, "frame.native.%(module)s",
+  "The built-in kernels of frame.native for one instruction-set level, called through ctypes "
+  "(frame.native.builtin); the module itself holds nothing.", 0, NULL};
+PyMODINIT_FUNC PyInit_%(module)s(void) { return PyModuleDef_Init(&pb_module); }
 """
 
 

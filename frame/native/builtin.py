@@ -90,10 +90,13 @@ def _folders() -> list:
     try:
         from importlib import metadata
 
-        installed = Path(metadata.distribution(DISTRIBUTION).locate_file("frame/native"))
-        if installed.resolve() != folders[0].resolve():
-            folders.append(installed)
-    except Exception:  # noqa: BLE001 - not installed, or metadata unreadable: this folder only
+        # Every copy, not the first found: a source tree's own build metadata (the egg-info a
+        # non-editable ``pip install .`` leaves in it) is found first when it is the working folder.
+        for distribution in metadata.distributions(name=DISTRIBUTION):
+            installed = Path(distribution.locate_file("frame/native"))
+            if installed.is_dir() and all(installed.resolve() != f.resolve() for f in folders):
+                folders.append(installed)
+    except Exception:  # noqa: BLE001 - not installed, or metadata unreadable: the folders found so far
         pass
     return folders
 

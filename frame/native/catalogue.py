@@ -10,41 +10,29 @@ the library's default workloads ask for, each as its recipe:
 - ``casadi``: a CasADi Function, serialised; the build generates its C (:mod:`.casadi_source`);
 - ``text``: C text given as a string by a module (recorded as it is).
 
-:func:`recording` collects every unit asked of :func:`frame.native.function` while it is open;
-``python -m pushbroom.builtin_workloads`` runs the workloads under it and rewrites the
-catalogue (the test ``tests/pushbroom/test_builtin_workloads.py`` fails when a workload asks
-for a unit the built-in library does not hold, e.g. after an equation changed).  Kinds and sizes
+:func:`frame.native.registry.recording` collects every unit asked of :func:`frame.native.function`
+while it is open; ``python -m pushbroom.commands.builtin_workloads`` runs the workloads under it
+and rewrites the catalogue (the test ``tests/pushbroom/test_builtin_workloads_command.py`` fails
+when a workload asks for a unit the built-in library does not hold, e.g. after an equation
+changed).  Kinds and sizes
 not in the catalogue (a user's own residual kinds, unusual block sizes) are built at run time.
 """
 
 from __future__ import annotations
 
-import contextlib
 import gzip
 import json
 from pathlib import Path
 
-from . import registry
 from .build import BuildUnit, inline_headers
 from .builtin import builtin_key
 
-__all__ = ["CATALOGUE", "entries", "read", "recording", "units", "write"]
+__all__ = ["CATALOGUE", "entries", "read", "units", "write"]
 
 #: The catalogue file of the package.
 CATALOGUE = Path(__file__).with_name("builtin_units.json.gz")
 #: Version of the catalogue's layout.
 CATALOGUE_FORMAT = 1
-
-
-@contextlib.contextmanager
-def recording():
-    """Collect the ``(unit, symbol)`` pairs asked of :func:`frame.native.function` within the block."""
-    asked: list = []
-    registry._recorders.append(asked)
-    try:
-        yield asked
-    finally:
-        registry._recorders.remove(asked)
 
 
 def entries(asked) -> list:

@@ -16,6 +16,7 @@ stderr saying that the slow path is used and why; later ones are silent.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import os
 import subprocess
@@ -25,7 +26,7 @@ import threading
 from . import build, builtin, threads, toolchain
 
 __all__ = ["NativeCodeUnavailable", "compiler_available", "disabled_reason", "failure", "function",
-           "function_or_none", "load_kernel", "report_fallback", "reset"]
+           "function_or_none", "load_kernel", "recording", "report_fallback", "reset"]
 
 
 class NativeCodeUnavailable(RuntimeError):
@@ -122,6 +123,17 @@ def _build_and_load(unit, tools) -> ctypes.CDLL:
         raise NativeCodeUnavailable(f"compiling {unit.stem} failed ({detail or f'exit status {exc.returncode}'})") from exc
     except OSError as exc:
         raise NativeCodeUnavailable(f"building or loading {unit.stem} in {build.cache_directory()} failed: {exc}") from exc
+
+
+@contextlib.contextmanager
+def recording():
+    """Collect the ``(unit, symbol)`` pairs asked of :func:`function` within the block (:mod:`.catalogue`)."""
+    asked: list = []
+    _recorders.append(asked)
+    try:
+        yield asked
+    finally:
+        _recorders.remove(asked)
 
 
 def function(unit: build.BuildUnit, symbol: str, argtypes, restype=ctypes.c_int):

@@ -1,7 +1,7 @@
 """Every residual kind and kernel size that the library's default workloads use (the demo, BAL,
 frame, ADS, RPC and satellite blocks, the comparison of models) is built into the package, so
 that they run compiled from the first call, with or without a compiler.  When this fails after an
-equation or a kernel changed: ``python -m pushbroom.builtin_workloads`` rewrites the catalogue,
+equation or a kernel changed: ``python -m pushbroom.commands.builtin_workloads`` rewrites the catalogue,
 and ``pip install -e .`` rebuilds the library."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ from __future__ import annotations
 import pytest
 
 from frame.native import builtin
-from pushbroom import builtin_workloads
+from pushbroom.commands import builtin_workloads
 
 
 def test_every_unit_of_the_default_workloads_is_built_in():

@@ -5,10 +5,10 @@ the simulated frame block, ADS blocks of every trajectory model, RPC and rigorou
 blocks, and the comparison of rigorous and empirical models.  Every residual kind and kernel
 size they ask for is what ``pip install .`` compiles into ``frame/native/_builtin_*``::
 
-    python -m pushbroom.builtin_workloads          # rewrite frame/native/builtin_units.json.gz
-    python -m pushbroom.builtin_workloads --check  # say which units the built-in library lacks
+    python -m pushbroom.commands.builtin_workloads          # rewrite frame/native/builtin_units.json.gz
+    python -m pushbroom.commands.builtin_workloads --check  # say which units the built-in library lacks
 
-(``--check`` is what ``tests/pushbroom/test_builtin_workloads.py`` asserts.)
+(``--check`` is what ``tests/pushbroom/test_builtin_workloads_command.py`` asserts.)
 """
 
 from __future__ import annotations
@@ -60,7 +60,7 @@ WORKLOADS = {
 
 def run_workloads(folder: Path, names=None) -> None:
     """Run the workloads ``names`` (default all) in ``folder``, their output swallowed; raises on failure."""
-    from .cli import main
+    from ..cli import main
 
     for name in names or WORKLOADS:
         lines = WORKLOADS[name](Path(folder))
@@ -73,7 +73,7 @@ def run_workloads(folder: Path, names=None) -> None:
 
 def record(names=None) -> list:
     """The ``(unit, symbol)`` pairs the workloads ask for (run in a scratch folder)."""
-    from frame.native.catalogue import recording
+    from frame.native.registry import recording
 
     with tempfile.TemporaryDirectory(prefix="pushbroom-workloads-") as folder, recording() as asked:
         run_workloads(Path(folder), names)
@@ -88,7 +88,7 @@ def missing_units(asked) -> list:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m pushbroom.builtin_workloads", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m pushbroom.commands.builtin_workloads", description=__doc__.split("\n")[0])
     parser.add_argument("--check", action="store_true", help="list the units the built-in library lacks")
     args = parser.parse_args(argv)
     from frame.native import catalogue
