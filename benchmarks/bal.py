@@ -3,10 +3,12 @@ scipy.optimize.least_squares, in one run, several repetitions each; prints media
 writes benchmarks/results/bal.json.
 
     python benchmarks/bal.py [FILE] [--repetitions 5] [--scipy-repetitions 5] [--pycolmap-threads 1]
+                             [--threads 1 2]
 
 Every solver stops at a relative decrease of the cost of 1e-6 (Ceres' function_tolerance, set
-for pycolmap too; scipy's ftol).  pycolmap runs single-threaded like this library (the ratio
-that matters) and, for information, on every core.
+for pycolmap too; scipy's ftol).  This library runs on each of ``--threads`` (PUSHBROOM_THREADS;
+the results are the same to the last bit, which is checked), pycolmap single-threaded (the
+ratio that matters) and, for information, on every core.
 Timings run from the problem in memory to the solution (file parsing excluded, each solver's
 own problem setup included).  The BAL camera goes onto COLMAP's RADIAL model (f, cx, cy, k1, k2;
 the same radial polynomial u (1 + k1 r^2 + k2 r^4)) with cx = cy = 0: COLMAP's camera looks down
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
 import statistics
 import sys
@@ -39,9 +42,12 @@ DEFAULT_FILE = ROOT / ".." / "shared" / "data" / "bal" / "problem-16-22106-pre.t
 FLIP = np.diag([1.0, -1.0, -1.0])
 
 
-def run_library(data):
+def run_library(data, threads: int):
+    os.environ["PUSHBROOM_THREADS"] = str(threads)
     result = solve_bal(data)
     return {
+        "threads": threads,
+        "solution": (result["cameras_solution"], result["points_solution"]),
         "seconds": result["seconds"]["total"],
         "initial_cost": result["initial_cost"],
         "final_cost": result["final_cost"],
@@ -167,21 +173,30 @@ def main(argv=None) -> int:
     parser.add_argument("--repetitions", type=int, default=5)
     parser.add_argument("--scipy-repetitions", type=int, default=5)
     parser.add_argument("--pycolmap-threads", type=int, default=1)
+    parser.add_argument("--threads", type=int, nargs="+", default=[1, 2], help="this library's thread counts")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "bal.json"))
     args = parser.parse_args(argv)
 
+    load_before = os.getloadavg()[0]  # other processes on the cores, for the record
     data = read_bal(args.file)
     print(f"{args.file}: {data.n_cameras} cameras, {data.n_points} points, {data.n_observations} observations")
     results = {}
-    run_library(data)  # warm-up: compiles (or loads) the cached kernels
-    results["library"] = [run_library(data) for _ in range(args.repetitions)]
+    run_library(data, args.threads[0])  # warm-up: loads the kernels
+    library_names = []
+    for threads in args.threads:
+        name = f"library_{threads}_thread" + ("s" if threads > 1 else "")
+        library_names.append(name)
+        results[name] = [run_library(data, threads) for _ in range(args.repetitions)]
+    reference = results[library_names[0]][0]["solution"]
+    same_bits = all(np.array_equal(a, b) for name in library_names for run in results[name]
+                    for a, b in zip(run["solution"], reference))
     try:
         import pycolmap
 
         with tempfile.TemporaryDirectory() as folder:
             _write_colmap_text(data, Path(folder))
             results["pycolmap"] = [run_pycolmap(data, Path(folder), args.pycolmap_threads) for _ in range(args.repetitions)]
-            # For information: Ceres with every core of the machine (this library uses one).
+            # For information: Ceres with every core of the machine.
             results["pycolmap_all_threads"] = [run_pycolmap(data, Path(folder), -1) for _ in range(args.repetitions)]
         pycolmap_version = pycolmap.__version__
     except Exception as exc:  # report, and still compare against scipy
@@ -190,8 +205,14 @@ def main(argv=None) -> int:
         pycolmap_version = None
     results["scipy"] = [run_scipy(data) for _ in range(args.scipy_repetitions)]
 
-    summary = {"file": Path(args.file).name, "pycolmap_version": pycolmap_version, "pycolmap_threads": args.pycolmap_threads}
-    for name in ("library", "pycolmap", "pycolmap_all_threads", "scipy"):
+    from frame.native import builtin
+
+    summary = {"file": Path(args.file).name, "pycolmap_version": pycolmap_version, "pycolmap_threads": args.pycolmap_threads,
+               "builtin_level": builtin.status()["level"], "library_results_equal_on_every_thread_count": same_bits,
+               "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY"), "cores": os.cpu_count(),
+               "load_average_1min_before": load_before, "load_average_1min_after": os.getloadavg()[0]}
+    names = [*library_names, "pycolmap", "pycolmap_all_threads", "scipy"]
+    for name in names:
         runs = results.get(name)
         if not runs:
             continue
@@ -202,24 +223,28 @@ def main(argv=None) -> int:
             "iterations": runs[0]["iterations"],
             "runs_seconds": [r["seconds"] for r in runs],
         }
-        if name == "library":
+        if name.startswith("library"):
             summary[name]["median_split"] = {k: statistics.median(r["split"][k] for r in runs) for k in runs[0]["split"]}
         if name.startswith("pycolmap"):
             summary[name]["report"] = runs[0].get("report")
     if "pycolmap_error" in results:
         summary["pycolmap_error"] = results["pycolmap_error"]
-    ours = summary["library"]["median_seconds"]
-    for name in ("pycolmap", "pycolmap_all_threads", "scipy"):
-        if name in summary:
-            summary[f"ratio_library_to_{name}"] = ours / summary[name]["median_seconds"]
-    for name in ("library", "pycolmap", "pycolmap_all_threads", "scipy"):
+    for ours in library_names:
+        for name in ("pycolmap", "pycolmap_all_threads", "scipy"):
+            if name in summary:
+                summary[f"ratio_{ours}_to_{name}"] = summary[ours]["median_seconds"] / summary[name]["median_seconds"]
+    if "pycolmap" in summary and summary["pycolmap"]["final_cost"]:
+        ceres = summary["pycolmap"]["final_cost"]
+        summary["final_cost_relative_to_ceres"] = {name: summary[name]["final_cost"] / ceres - 1 for name in library_names}
+    for name in names:
         if name in summary:
             s = summary[name]
             cost = f"{s['final_cost']:.6e}" if s["final_cost"] is not None else "?"
             print(f"{name:20s} median {s['median_seconds']:.3f} s  initial cost {s['initial_cost']:.6e}  final cost {cost}  iterations {s['iterations']}")
-    for name in ("pycolmap", "pycolmap_all_threads", "scipy"):
-        if f"ratio_library_to_{name}" in summary:
-            print(f"ratio library / {name}: {summary[f'ratio_library_to_{name}']:.3f}")
+    for key, value in summary.items():
+        if key.startswith("ratio_"):
+            print(f"{key}: {value:.3f}")
+    print(f"results equal on every thread count: {same_bits}")
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(summary, indent=2, default=str) + "\n")
     print(f"written {args.out}")
