@@ -22,10 +22,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from frame.adjustment.covariance import cofactors
+from frame.adjustment.statistics import AdjustmentStatistics
 from frame.adjustment.solver import SolverOptions
 from frame.block import GroundPointTable, ImageObservationTable
-from frame.bundle import BundleOptions, solve_components
+from frame.bundle import BundleOptions, solve_block
 from frame.components import assemble
 from frame.errors import InputError, NotSolvableError
 
@@ -127,6 +127,8 @@ class RPCBlockResult:
     redundancy : int
     converged : bool
     summary : SolverSummary
+    statistics : AdjustmentStatistics
+        The core's statistics of the adjustment (groups, tests, cofactors of every set).
     """
 
     rpcs: list
@@ -140,6 +142,7 @@ class RPCBlockResult:
     redundancy: int
     converged: bool
     summary: object
+    statistics: AdjustmentStatistics = None
 
     @property
     def rmse_px(self) -> float:
@@ -180,6 +183,7 @@ def adjust_rpc_block(
     model: str = "shift",
     options: SolverOptions | None = None,
     eliminate_points: bool = True,
+    export: bool = True,
     **export_options,
 ) -> RPCBlockResult:
     """Adjust image-space corrections of RPC images with tie and control points.
@@ -196,6 +200,9 @@ def adjust_rpc_block(
     options : SolverOptions, optional
     eliminate_points : bool
         Eliminate the ground points by the Schur complement (reduced normal equations).
+    export : bool
+        Export the refined models as RPC00B (False: ``rpcs`` are None and ``export_error_px``
+        NaN, for repeated refinements that need the corrections alone).
     **export_options
         Passed to :func:`pushbroom.rpc.correction.corrected_rpc` (fit options for inexact exports).
 
@@ -259,15 +266,16 @@ def adjust_rpc_block(
                               np.stack([observations.col, observations.row], 1), observations.sigma_px))
     component = SatelliteImagesComponent(satellite, frame, 1.0)
     component.rpc_export_options = export_options
+    component.export_rpcs = export
     ground = GroundPointTable(control.point, frame.to_frame(given), control.sigma_m, np.array(["control"] * len(control)))
     assembly = assemble(ground, [component], failure_note="the RPCs")
     problem = assembly.problem
     problem.parameter_sets["points"].eliminate = eliminate_points
     bundle_options = BundleOptions(solver=options or SolverOptions())
-    structure, summary, _, redundancy, lin, sigma0, _ = solve_components(
-        problem, bundle_options, assembly.image_group_indices(), [component])
-    q = cofactors(structure, lin, bundle_options.solver.linear_solver)
-    part = component.results(problem, structure, q, sigma0, lin)
+    solution = solve_block(problem, bundle_options, assembly.image_group_indices(), [component])
+    part = component.results(problem, solution.structure, solution.q, solution.sigma0, solution.lin,
+                             solution.statistics)
+    summary = solution.summary
     points = frame.from_frame(problem.parameter_sets["points"].values)
     return RPCBlockResult(
         rpcs=[image.rpc for image in part.images],
@@ -277,8 +285,9 @@ def adjust_rpc_block(
         point_ids=np.asarray(assembly.points.ids, dtype=str),
         points=points,
         residuals_px=part.residuals_px,
-        sigma0=sigma0,
-        redundancy=int(redundancy),
+        sigma0=solution.sigma0,
+        redundancy=int(solution.redundancy),
         converged=summary.converged,
         summary=summary,
+        statistics=solution.statistics,
     )
