@@ -96,6 +96,7 @@ class OrientationFixesTrajectory(TrajectoryModel):
         add_boresight_set(problem, self.sensor_ids, self.estimate_boresight)
         problem.add_residual_group(ResidualGroup("fix_observations", euclidean_prior_kind(6), [SET], [np.arange(n)],
                                                  np.zeros((n, 6)), np.broadcast_to(self.prior_sigma, (n, 6)),
+                                                 labels={"fix": np.asarray(ids, dtype=str)},
                                                  observation_groups=[
                                                      ObservationGroup("orientation fixes, positions", components=(0, 1, 2)),
                                                      ObservationGroup("orientation fixes, attitudes", components=(3, 4, 5))]))
@@ -103,6 +104,8 @@ class OrientationFixesTrajectory(TrajectoryModel):
         problem.add_residual_group(ResidualGroup("fix_smoothness", fix_difference_kind(), [SET, SET],
                                                  [first, first + 1], np.zeros((len(first), 0)),
                                                  np.broadcast_to(self.smoothness_sigma, (len(first), 6)),
+                                                 labels={"fixes": np.char.add(np.char.add(np.asarray(ids, dtype=str)[first], " - "),
+                                                                              np.asarray(ids, dtype=str)[first + 1])},
                                                  observation_groups=[ObservationGroup("smoothness of the fixes")]))
 
     def _window(self, strip_index, t):

@@ -69,19 +69,23 @@ class PolynomialTrajectory(TrajectoryModel):
         self.problem = problem
         ids = [s.id for s in self.strips]
         problem.add_parameter_set(ParameterSet(SET, Euclidean(self.n_coefficients), self.initial_coefficients(), ids=ids))
-        strip_index, data, sigma = [], [], []
+        strip_index, data, sigma, times = [], [], [], []
         for s, strip in enumerate(self.strips):
             observed = np.any(np.isfinite(strip.sigma), axis=1)
             if not np.any(observed):
                 continue
             strip_index.append(np.full(int(observed.sum()), s))
+            times.append(strip.times_s[observed])
             data.append(SAMPLE_DATA.pack(int(observed.sum()), tau=strip.tau(strip.times_s)[observed],
                                          position=strip.positions_m[observed], opk=strip.opk_rad[observed]))
             sigma.append(np.where(np.isfinite(strip.sigma[observed]), strip.sigma[observed], np.inf))
         if strip_index:
             problem.add_residual_group(ResidualGroup(
                 "trajectory_samples", self.sample_kind(), [SET], [np.concatenate(strip_index)],
-                np.vstack(data), np.vstack(sigma), observation_groups=[
+                np.vstack(data), np.vstack(sigma),
+                labels={"strip": np.asarray(ids, dtype=str)[np.concatenate(strip_index)],
+                        "time_s": np.char.mod("%.6f", np.concatenate(times))},
+                observation_groups=[
                     ObservationGroup("trajectory samples, positions", components=(0, 1, 2)),
                     ObservationGroup("trajectory samples, attitudes", components=(3, 4, 5))]))
 

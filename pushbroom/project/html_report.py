@@ -26,7 +26,7 @@ import numpy as np
 
 from . import report_figures as figures
 from .report_data import frame_tiles, image_observations, projection_centres
-from .statistics_report import AXES, unit_spec
+from .statistics_report import AXES, observation_text, unit_spec
 
 __all__ = ["report_html", "ALL_PANELS_UP_TO", "WORST_PANELS", "MAX_LISTED_POINTS"]
 
@@ -277,7 +277,7 @@ def _statistics_tables(report: dict) -> str:
                    "coordinates of frame and line images in micrometres of the focal plane.</p>")
         for group in largest:
             out.append(f"<h3 style=\"font-size:1em\">{_e(group['group'])} ({group['tested']:,} tested components)</h3>")
-            rows = [[" ".join(item["observation"].values()), item["component"], _num(item["residual"], unit_spec(item["unit"])),
+            rows = [[observation_text(item["observation"]), item["component"], _num(item["residual"], unit_spec(item["unit"])),
                      _num(item["w"], ".2f"), _num(item["redundancy_number"], ".3f"),
                      _num(item["mdb"], unit_spec(item["unit"])),
                      item["unit"]] for item in group["largest"]]

@@ -176,6 +176,14 @@ def _observation_id(labels, row: int) -> dict:
     return {"row": int(row)}
 
 
+def observation_text(observation: dict) -> str:
+    """How a table names an observation of ``largest_w``: its ids side by side (``point image``),
+    or ``row N`` for a group whose observations have no ids (e.g. trajectory samples)."""
+    if set(observation) == {"row"}:
+        return f"row {observation['row']}"
+    return " ".join(str(value) for value in observation.values())
+
+
 def _largest_w(stats, count: int = LARGEST_W) -> list:
     """Per observation group: how many components were tested, and the ``count`` largest |w|."""
     if stats.tests is None:
@@ -237,7 +245,9 @@ def value_with_sigma(value: float, sigma: float, free: bool, spec: str = ".5f") 
 
 
 def _cell(value, spec: str, width: int) -> str:
-    return _fmt(value, spec).rjust(width)
+    """``value`` right-aligned in ``width`` characters, with at least one space before it (a
+    number wider than its column shifts the row but never runs into its neighbour)."""
+    return (" " + _fmt(value, spec)).rjust(width)
 
 
 def statistics_text(report: dict) -> str:
@@ -288,7 +298,7 @@ def statistics_text(report: dict) -> str:
             continue
         out.write(f"    {'observation':28s}{'comp':>6s}{'v':>11s}{'w':>8s}{'r':>7s}{'MDB':>11s}  unit\n")
         for item in group["largest"]:
-            ident = " ".join(item["observation"].values())
+            ident = observation_text(item["observation"])
             spec = unit_spec(item["unit"])
             out.write(f"    {ident[:28]:28s}{item['component']:>6s}{_cell(item['residual'], spec, 11)}"
                       f"{_cell(item['w'], '.2f', 8)}{_cell(item['redundancy_number'], '.4f', 7)}"

@@ -213,6 +213,33 @@ def test_line_scanner_blocks_report_through_the_same_writer(ads_report):
     assert "sigma0 a posteriori = sqrt(v'Pv / r)" in files["report.txt"]
 
 
+@pytest.mark.parametrize("model", ["orientation_fixes", "polynomial"])
+def test_trajectory_observations_are_named_by_strip_and_time_or_fix(tmp_path, model):
+    """The largest w-tests of the trajectory groups name their observations (they crashed the
+    writer before: a group without ids gave numbers where the table joins texts)."""
+    from dataclasses import replace
+
+    folder = write_ads_project(simulate_ads_block(replace(demo_ads_spec(), model=model)), tmp_path / "block")
+    block = read_project(folder)
+    strips = {strip.id for strip in block.strips}
+    files = linescan_result_files(adjust_project_block(block))
+    report = json.loads(files["report.json"])
+    groups = {g["group"]: g for g in report["largest_w"]}
+    if model == "orientation_fixes":
+        fixes = groups["orientation fixes, positions"]["largest"]
+        assert fixes and all(set(item["observation"]) == {"fix"} for item in fixes)
+        assert all(item["observation"]["fix"].split(":")[0] in strips for item in fixes)  # strip:index
+        smooth = groups["smoothness of the fixes"]["largest"]
+        assert smooth and all(" - " in item["observation"]["fixes"] for item in smooth)
+    else:
+        samples = groups["trajectory samples, positions"]["largest"]
+        assert samples and all(set(item["observation"]) == {"strip", "time_s"} for item in samples)
+        assert {item["observation"]["strip"] for item in samples} <= strips
+        for item in samples:
+            float(item["observation"]["time_s"])
+    assert "    row " not in files["report.txt"]
+
+
 def test_satellite_blocks_report_through_the_same_writer(tmp_path):
     write_satellite_project(tmp_path / "sat")
     result = adjust_project_block(read_project(tmp_path / "sat"))
