@@ -54,7 +54,7 @@ def run(venv: Path, cache: Path, threads: int, *arguments):
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0].replace("\n", " "))
     parser.add_argument("file", nargs="?", default=str(DEFAULT_FILE))
     parser.add_argument("--warm-runs", type=int, default=3)
     parser.add_argument("--keep", help="build and install in this folder and keep it")
