@@ -196,7 +196,7 @@ def _largest_w(stats, count: int = LARGEST_W) -> list:
         rows = np.asarray(g.rows, dtype=np.int64)
         comps = np.asarray(g.components, dtype=np.int64)
         w = tests.w[rows[:, None], comps[None, :]]
-        magnitude = np.abs(np.nan_to_num(w, nan=-1.0))
+        magnitude = np.nan_to_num(np.abs(w), nan=-1.0)  # untested (nan) below every tested |w|
         tested = int(np.sum(np.isfinite(w)))
         flat = magnitude.ravel()
         k = min(count, tested)

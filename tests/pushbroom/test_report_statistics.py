@@ -144,6 +144,22 @@ def test_largest_w_of_every_group_with_their_mdb(frame_run):
         assert item["residual"] == pytest.approx(1000 * stats.residuals["image_points"][row, comp], abs=1e-5)
 
 
+def test_untested_observations_never_rank_among_the_largest_w(tmp_path):
+    """A control point seen in no image has no redundancy: its w is untested (nan) and must not
+    be listed above tested ones (nan once ranked as |w| = 1)."""
+    folder = tmp_path / "block"
+    simulate_frame_block(FrameBlockSpec(strips=2, images_per_strip=5, points_per_image=40, control_points=5,
+                                        check_points=4, seed=11), folder)
+    with open(folder / "ground_points.csv", "a") as points:
+        points.write("unseen,1500.0,1500.0,100.0,0.02,0.02,0.03,control\n")
+    report = json.loads(result_files(adjust_block(read_project(folder)))["report.json"])
+    control = next(g for g in report["largest_w"] if g["group"] == "control points")
+    assert control["tested"] == 3 * 5 and len(control["largest"]) == 10
+    assert all(item["w"] is not None and item["observation"]["point"] != "unseen" for item in control["largest"])
+    magnitudes = [abs(item["w"]) for item in control["largest"]]
+    assert magnitudes == sorted(magnitudes, reverse=True)
+
+
 def test_fixed_values_say_fixed_and_snooping_off_says_not_run(frame_run):
     _, _, result, files, report = frame_run
     text = files["report.txt"]
