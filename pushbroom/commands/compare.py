@@ -86,7 +86,7 @@ def _compare(args) -> int:
     write_files_atomically(out, files)
     if not args.quiet:
         sys.stdout.write(report)
-    print(f"comparison written to {out}: {', '.join(sorted(files))}", file=sys.stderr)
+        print(f"comparison written to {out}: {', '.join(sorted(files))}", file=sys.stderr)
     if not figures_available():
         print(f"pushbroom compare: {MISSING_MESSAGE}", file=sys.stderr)
     return EXIT_OK
@@ -123,5 +123,5 @@ def register(commands, simulate_kinds) -> None:
                    help="rpc on a crs-local project: the geodetic position assumed for the origin of the local "
                         "east-north-up coordinates (default 0,45,0)")
     p.add_argument("--out", help="output folder (default PROJECT/out/compare)")
-    p.add_argument("--quiet", action="store_true", help="do not print the tables")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors and warnings (no progress, no tables)")
     p.set_defaults(func=command_compare)

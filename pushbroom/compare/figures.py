@@ -18,11 +18,9 @@ PNG bytes by file name.
 
 from __future__ import annotations
 
-import importlib.util
-import io
-
 import numpy as np
 
+from ..figure_canvas import figures_available, new_figure, png_bytes
 from .frame_engine import Comparison
 from .tables import aggregate
 
@@ -32,23 +30,6 @@ MISSING_MESSAGE = ("figures need matplotlib: install the extra 'plots' "
                    "(pip install pushbroom-orientation[plots]); the tables and the CSV were written")
 
 
-def figures_available() -> bool:
-    return importlib.util.find_spec("matplotlib") is not None
-
-
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _png(fig) -> bytes:
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=110, bbox_inches="tight")
-    return buffer.getvalue()
 
 
 def _model_colours(comparison: Comparison) -> dict:
@@ -58,10 +39,10 @@ def _model_colours(comparison: Comparison) -> dict:
 
 def build_rmse_figure(comparison: Comparison):
     """The matplotlib figure of ``rmse_vs_control.png`` (module docstring)."""
-    plt = _pyplot()
     rows = [r for r in aggregate(comparison) if r["status"] in ("ok", "exact")]  # unusable rows have no numbers
     colours = _model_colours(comparison)
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4.6), sharex=True, layout="constrained")
+    fig = new_figure(14, 4.6, dpi=110, layout="constrained")
+    axes = fig.subplots(1, 3, sharex=True)
     axes[1].sharey(axes[0])  # planimetry and height in metres on one scale
     quantities = [
         ("planimetry (m)", lambda r: np.hypot(r["check_rmse_x_m"], r["check_rmse_y_m"])),
@@ -114,7 +95,6 @@ def build_residual_figure(comparison: Comparison):
             runs[model] = max(mine, key=lambda r: (r.control_count, -r.repeat))
     if not runs:
         return None
-    plt = _pyplot()
     colours = _model_colours(comparison)
     vectors = np.vstack([r.check_vectors for r in runs.values()])
     low, high = vectors[:, :2].min(axis=0), vectors[:, :2].max(axis=0)
@@ -126,8 +106,8 @@ def build_residual_figure(comparison: Comparison):
     typical = [t for t in typical if t > 0] or [1.0]
     factor = 0.08 * extent / float(np.median(typical))
     key_px = _round_length(float(np.median(typical)))
-    fig, axes = plt.subplots(1, len(runs), figsize=(4.2 * len(runs) + 0.6, 4.9), squeeze=False, sharex=True,
-                             sharey=True, layout="constrained")
+    fig = new_figure(4.2 * len(runs) + 0.6, 4.9, dpi=110, layout="constrained")
+    axes = fig.subplots(1, len(runs), squeeze=False, sharex=True, sharey=True)
     for ax, (model, run) in zip(axes[0], runs.items()):
         v = run.check_vectors
         length = np.hypot(v[:, 2], v[:, 3])
@@ -153,10 +133,7 @@ def build_residual_figure(comparison: Comparison):
 
 
 def _rendered(fig) -> bytes:
-    plt = _pyplot()
-    data = _png(fig)
-    plt.close(fig)
-    return data
+    return png_bytes(fig, dpi=110, tight=True)
 
 
 def figure_files(comparison: Comparison) -> dict:

@@ -8,9 +8,9 @@ pyplot, so no global state and no display), small (about 100 dpi), and with at m
 
 from __future__ import annotations
 
-import io
-
 import numpy as np
+
+from ..figure_canvas import figures_available, new_figure, png_bytes
 
 __all__ = ["figures_available", "MAX_VECTORS", "residual_mosaic_png", "image_panels_png", "precision_map_png",
            "ground_residuals_png", "trajectory_corrections_png", "variance_components_png", "subsample"]
@@ -19,15 +19,6 @@ __all__ = ["figures_available", "MAX_VECTORS", "residual_mosaic_png", "image_pan
 MAX_VECTORS = 4000
 
 _DPI = 100
-
-
-def figures_available() -> bool:
-    """True when matplotlib is installed (the ``plots`` extra)."""
-    try:
-        import matplotlib  # noqa: F401
-    except ImportError:
-        return False
-    return True
 
 
 def subsample(n: int, limit: int = MAX_VECTORS, seed: int = 0) -> np.ndarray:
@@ -40,20 +31,14 @@ def subsample(n: int, limit: int = MAX_VECTORS, seed: int = 0) -> np.ndarray:
 def _figure(width_in: float, height_in: float, left=0.8, right=0.25, bottom=0.6, top=0.55, wspace=0.3, hspace=0.5):
     """A figure with fixed margins (inches; ``wspace``, ``hspace`` fractions of the axes): a
     layout engine would cost more than all the drawing of a large block."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    figure = Figure(figsize=(width_in, height_in), dpi=_DPI)
-    FigureCanvasAgg(figure)
+    figure = new_figure(width_in, height_in, dpi=_DPI)
     figure.subplots_adjust(left=left / width_in, right=1 - right / width_in, bottom=bottom / height_in,
                            top=1 - top / height_in, wspace=wspace, hspace=hspace)
     return figure
 
 
 def _png(figure) -> bytes:
-    out = io.BytesIO()
-    figure.savefig(out, format="png", dpi=_DPI)
-    return out.getvalue()
+    return png_bytes(figure, dpi=_DPI)
 
 
 def _vector_scale(u: np.ndarray, v: np.ndarray, extent: float, fraction: float = 0.06) -> float:

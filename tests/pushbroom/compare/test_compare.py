@@ -139,11 +139,13 @@ def test_aggregation_over_draws_and_csv():
     assert "RMSE of check" in text_report(comparison)
 
 
-def test_command_writes_tables_csv_and_figures(project, tmp_path):
+def test_command_writes_tables_csv_and_figures(project, tmp_path, capsys):
     out = tmp_path / "cmp"
     code = main(["compare", str(project), "--models", "rigorous,dlt", "--control-counts", "7,28", "--out", str(out),
                  "--quiet"])
     assert code == 0
+    printed = capsys.readouterr()
+    assert printed.out == "" and printed.err == ""  # --quiet: nothing but errors and warnings
     rows = list(csv.DictReader((out / "compare.csv").read_text().splitlines()))
     assert [(r["model"], r["control_count"]) for r in rows] == [("rigorous", "7"), ("dlt", "7"), ("rigorous", "28"),
                                                                 ("dlt", "28")]
