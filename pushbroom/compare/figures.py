@@ -30,8 +30,6 @@ MISSING_MESSAGE = ("figures need matplotlib: install the extra 'plots' "
                    "(pip install pushbroom-orientation[plots]); the tables and the CSV were written")
 
 
-
-
 def _model_colours(comparison: Comparison) -> dict:
     """One colour per model, the same in every panel and figure (matplotlib's cycle, by model order)."""
     return {model: f"C{i % 10}" for i, model in enumerate(comparison.models)}

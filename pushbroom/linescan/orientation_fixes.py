@@ -91,12 +91,13 @@ class OrientationFixesTrajectory(TrajectoryModel):
     def add_to_problem(self, problem):
         self.problem = problem
         n = int(self.fix_offset[-1])
-        ids = [f"{strip.id}:{k}" for s, strip in enumerate(self.strips) for k in range(self.fix_count[s])]
+        ids = np.array([f"{strip.id}:{k}" for s, strip in enumerate(self.strips) for k in range(self.fix_count[s])],
+                       dtype=str)
         problem.add_parameter_set(ParameterSet(SET, Euclidean(6), np.zeros((n, 6)), ids=ids))
         add_boresight_set(problem, self.sensor_ids, self.estimate_boresight)
         problem.add_residual_group(ResidualGroup("fix_observations", euclidean_prior_kind(6), [SET], [np.arange(n)],
                                                  np.zeros((n, 6)), np.broadcast_to(self.prior_sigma, (n, 6)),
-                                                 labels={"fix": np.asarray(ids, dtype=str)},
+                                                 labels={"fix": ids},
                                                  observation_groups=[
                                                      ObservationGroup("orientation fixes, positions", components=(0, 1, 2)),
                                                      ObservationGroup("orientation fixes, attitudes", components=(3, 4, 5))]))
@@ -104,8 +105,7 @@ class OrientationFixesTrajectory(TrajectoryModel):
         problem.add_residual_group(ResidualGroup("fix_smoothness", fix_difference_kind(), [SET, SET],
                                                  [first, first + 1], np.zeros((len(first), 0)),
                                                  np.broadcast_to(self.smoothness_sigma, (len(first), 6)),
-                                                 labels={"fixes": np.char.add(np.char.add(np.asarray(ids, dtype=str)[first], " - "),
-                                                                              np.asarray(ids, dtype=str)[first + 1])},
+                                                 labels={"fixes": np.char.add(np.char.add(ids[first], " - "), ids[first + 1])},
                                                  observation_groups=[ObservationGroup("smoothness of the fixes")]))
 
     def _window(self, strip_index, t):
